@@ -1,0 +1,108 @@
+"""Camera and light transforms: look-at, perspective, orthographic, frustum corners.
+
+All matrices are float64 4x4 and act on column vectors (``clip = P @ V @ [x, y, z, 1]``).
+Conventions (see the design): right-handed world with y up, view space looks down -z,
+OpenGL clip space with z_ndc in [-1, 1]; window depth is ``(z_ndc + 1) / 2``.
+
+The formulas are the classic ``gluLookAt`` / ``gluPerspective`` / ``glOrtho`` ones.
+Lesson 01 and 02 use them to place the camera.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+def _unit(v: np.ndarray, name: str) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    if not np.isfinite(n) or n == 0.0:
+        raise ValueError(f"{name} must be a finite, non-zero vector, got {v.tolist()}")
+    return v / n
+
+
+def _vec3(v: ArrayLike, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=np.float64)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {v!r}")
+    return a
+
+
+def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 1.0, 0.0)) -> np.ndarray:
+    """View matrix of a camera at ``eye`` looking at ``target`` (view space looks down -z)."""
+    eye = _vec3(eye, "eye")
+    target = _vec3(target, "target")
+    up = _vec3(up, "up")
+    forward = _unit(target - eye, "target - eye")
+    right = np.cross(forward, up)
+    if np.linalg.norm(right) < 1e-12 * max(1.0, np.linalg.norm(up)):
+        raise ValueError("up must not be parallel to the viewing direction (target - eye)")
+    right = _unit(right, "right")
+    true_up = np.cross(right, forward)
+    view = np.eye(4)
+    view[0, :3] = right
+    view[1, :3] = true_up
+    view[2, :3] = -forward
+    view[:3, 3] = -view[:3, :3] @ eye
+    return view
+
+
+def perspective(fov_y: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL perspective projection; ``fov_y`` in degrees, ``0 < near < far``."""
+    if not (0.0 < fov_y < 180.0):
+        raise ValueError(f"fov_y must be in (0, 180) degrees, got {fov_y}")
+    if not (aspect > 0.0 and np.isfinite(aspect)):
+        raise ValueError(f"aspect must be positive and finite, got {aspect}")
+    if not (0.0 < near < far and np.isfinite(far)):
+        raise ValueError(f"need 0 < near < far < inf, got near={near}, far={far}")
+    f = 1.0 / np.tan(np.radians(fov_y) / 2.0)
+    p = np.zeros((4, 4))
+    p[0, 0] = f / aspect
+    p[1, 1] = f
+    p[2, 2] = (far + near) / (near - far)
+    p[2, 3] = 2.0 * far * near / (near - far)
+    p[3, 2] = -1.0
+    return p
+
+
+def orthographic(
+    left: float, right: float, bottom: float, top: float, near: float, far: float
+) -> np.ndarray:
+    """OpenGL orthographic projection of the view-space box [l, r] x [b, t] x [-far, -near]."""
+    if not (right > left and top > bottom and far > near):
+        raise ValueError(
+            "orthographic needs right > left, top > bottom and far > near, got "
+            f"{(left, right, bottom, top, near, far)}"
+        )
+    p = np.eye(4)
+    p[0, 0] = 2.0 / (right - left)
+    p[1, 1] = 2.0 / (top - bottom)
+    p[2, 2] = -2.0 / (far - near)
+    p[0, 3] = -(right + left) / (right - left)
+    p[1, 3] = -(top + bottom) / (top - bottom)
+    p[2, 3] = -(far + near) / (far - near)
+    return p
+
+
+def to_clip(positions: ArrayLike, matrix: np.ndarray) -> np.ndarray:
+    """Homogeneous clip coordinates (N, 4) of world positions (N, 3) under ``matrix``."""
+    p = np.asarray(positions, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"positions must have shape (N, 3), got {p.shape}")
+    m = np.asarray(matrix, dtype=np.float64)
+    if m.shape != (4, 4):
+        raise ValueError(f"matrix must be 4x4, got {m.shape}")
+    return p @ m[:, :3].T + m[:, 3]
+
+
+def frustum_corners(view_projection: np.ndarray) -> np.ndarray:
+    """The 8 world-space corners (8, 3) of the frustum of ``projection @ view``.
+
+    Order: near plane then far plane, each (-x,-y), (+x,-y), (+x,+y), (-x,+y) in NDC.
+    """
+    inv = np.linalg.inv(np.asarray(view_projection, dtype=np.float64))
+    ndc = np.array(
+        [[x, y, z, 1.0] for z in (-1.0, 1.0) for x, y in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    )
+    world = ndc @ inv.T
+    return world[:, :3] / world[:, 3:4]
