@@ -53,6 +53,8 @@ SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS  # fixed-point units per pixel
 HALF_PIXEL = SUBPIXEL // 2
 TILE = 64  # tile edge in pixels
+BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
+NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
 # fixed-point values are < 2**29 and edge functions (products of differences) < 2**61.
@@ -297,21 +299,13 @@ def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
     return vx[:nv], vy[:nv], vz[:nv], vq[:nv], vb[:nv], tri_v[:nt], tri_orig[:nt], nsub
 
 
-@njit(cache=True, parallel=True)
-def _gather_subtriangles(faces, status, offset, n_vertices, clip_v, clip_first, sub_v, sub_orig):
-    """Sub-triangles in submission order: unclipped triangles as they are, clipped ones
-    as their fan (vertex ids of clipped fans are offset past the original vertices)."""
-    for t in prange(faces.shape[0]):
-        o = offset[t]
-        if status[t] == 1:
-            sub_v[o, 0], sub_v[o, 1], sub_v[o, 2] = faces[t, 0], faces[t, 1], faces[t, 2]
-            sub_orig[o] = t
-        elif status[t] == 2:
-            n = offset[t + 1] - o
-            for k in range(n):
-                for c in range(3):
-                    sub_v[o + k, c] = clip_v[clip_first[t] + k, c] + n_vertices
-                sub_orig[o + k] = t
+@njit(cache=True, inline="always")
+def _corners(s, faces, clip_v):
+    """Vertex ids of triangle s: an input face (s < M) or a clipped fan triangle (s >= M)."""
+    m = faces.shape[0]
+    if s < m:
+        return faces[s, 0], faces[s, 1], faces[s, 2]
+    return clip_v[s - m, 0], clip_v[s - m, 1], clip_v[s - m, 2]
 
 
 # --------------------------------------------------------------------------------------
@@ -320,14 +314,18 @@ def _gather_subtriangles(faces, status, offset, n_vertices, clip_v, clip_first, 
 
 
 @njit(cache=True, parallel=True)
-def _setup(sub_v, fx, fy, cull, max_offset, width, height, bbox):
-    """Pixel bounding box per sub-triangle; bbox[s, 0] = -1 marks culled or empty ones.
+def _setup(faces, clip_v, status, fx, fy, cull, max_offset, width, height, bbox):
+    """Pixel bounding box per triangle; bbox[s, 0] = -1 marks dropped, culled or empty ones.
 
     cull: 0 none, 1 back, 2 front. Front faces are CCW in NDC, i.e. negative area with
     y pointing down in window space.
     """
-    for s in prange(sub_v.shape[0]):
-        i0, i1, i2 = sub_v[s, 0], sub_v[s, 1], sub_v[s, 2]
+    m = faces.shape[0]
+    for s in prange(m + clip_v.shape[0]):
+        if s < m and status[s] != 1:  # outside, or replaced by its clipped fan
+            bbox[s, 0] = -1
+            continue
+        i0, i1, i2 = _corners(s, faces, clip_v)
         x0, y0, x1, y1, x2, y2 = fx[i0], fy[i0], fx[i1], fy[i1], fx[i2], fy[i2]
         area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
         if area == 0 or (cull == 1 and area > 0) or (cull == 2 and area < 0):
@@ -347,26 +345,59 @@ def _setup(sub_v, fx, fy, cull, max_offset, width, height, bbox):
 
 
 @njit(cache=True)
-def _bin(bbox, tiles_x, tiles_y):
-    """Per-tile lists of sub-triangle ids in submission order (a CSR layout)."""
-    count = np.zeros(tiles_x * tiles_y + 1, np.int64)
-    for s in range(bbox.shape[0]):
-        if bbox[s, 0] < 0:
+def _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count, fill, items):
+    """Count (fill.size == 0) or list the tiles each triangle t0 <= t < t1 overlaps.
+
+    Input triangle t stands for itself, or (status 2) for its clipped fan
+    M + clip_first[t] + k, so lists stay in submission order.
+    """
+    m = status.size
+    for t in range(t0, t1):
+        if status[t] == 0:
             continue
-        for ty in range(bbox[s, 1] // TILE, bbox[s, 3] // TILE + 1):
-            for tx in range(bbox[s, 0] // TILE, bbox[s, 2] // TILE + 1):
-                count[ty * tiles_x + tx + 1] += 1
-    start = np.cumsum(count)
-    fill = start[:-1].copy()
+        first, last = t, t + 1
+        if status[t] == 2:
+            first, last = m + clip_first[t], m + clip_first[t] + nsub[t]
+        for s in range(first, last):
+            if bbox[s, 0] < 0:
+                continue
+            for ty in range(bbox[s, 1] // TILE, bbox[s, 3] // TILE + 1):
+                for tx in range(bbox[s, 0] // TILE, bbox[s, 2] // TILE + 1):
+                    tile = ty * tiles_x + tx
+                    if fill.size == 0:
+                        count[tile] += 1
+                    else:
+                        items[fill[tile]] = s
+                        fill[tile] += 1
+
+
+@njit(cache=True, parallel=True)
+def _bin(bbox, status, clip_first, nsub, tiles_x, tiles_y, n_chunks):
+    """Per-tile lists of triangle ids in submission order (a CSR layout: tile i's list is
+    items[start[i]:start[i + 1]]). Chunks of triangles are binned in parallel; a tile's
+    list holds chunk 0's entries first, then chunk 1's, ..., so the order is the same for
+    any thread count."""
+    m = status.size
+    n_tiles = tiles_x * tiles_y
+    size = (m + n_chunks - 1) // n_chunks
+    count = np.zeros((n_chunks, n_tiles), np.int64)
+    no_fill = np.zeros(0, np.int64)
+    no_items = np.zeros(0, np.int32)
+    for c in prange(n_chunks):
+        t0, t1 = c * size, min(m, (c + 1) * size)
+        _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count[c], no_fill, no_items)
+    start = np.zeros(n_tiles + 1, np.int64)
+    fill = np.empty((n_chunks, n_tiles), np.int64)
+    for tile in range(n_tiles):
+        o = start[tile]
+        for c in range(n_chunks):
+            fill[c, tile] = o
+            o += count[c, tile]
+        start[tile + 1] = o
     items = np.empty(start[-1], np.int32)
-    for s in range(bbox.shape[0]):
-        if bbox[s, 0] < 0:
-            continue
-        for ty in range(bbox[s, 1] // TILE, bbox[s, 3] // TILE + 1):
-            for tx in range(bbox[s, 0] // TILE, bbox[s, 2] // TILE + 1):
-                tile = ty * tiles_x + tx
-                items[fill[tile]] = s
-                fill[tile] += 1
+    for c in prange(n_chunks):
+        t0, t1 = c * size, min(m, (c + 1) * size)
+        _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count[c], fill[c], items)
     return start, items
 
 
@@ -378,12 +409,32 @@ def _is_top_left(ax, ay, bx, by):
     return dy < 0 or (dy == 0 and bx > ax)
 
 
+@njit(cache=True, inline="always")
+def _span(e, step, lo, hi):
+    """Columns c in [lo, hi] where the edge value e + step (c - lo) is >= 0."""
+    if step > 0:
+        if e < 0:
+            lo += (-e + step - 1) // step
+    elif step < 0:
+        if e < 0:
+            return lo, lo - 1
+        hi = min(hi, lo + e // -step)
+    elif e < 0:
+        return lo, lo - 1
+    return lo, hi
+
+
 @njit(cache=True, parallel=True)
 def _raster_tiles(
-    start, items, sub_v, fx, fy, fz, bbox, ox, oy, tiles_x, width, height, depth, sub_id, count
-):
+    start, items, faces, clip_v, fx, fy, fz, bbox, ox, oy, tiles_x, width, height, depth,
+    sub_id, count,
+):  # fmt: skip
     """Rasterize every tile's list into `depth`/`sub_id` (or, with count.size > 0, only
-    count covering triangles per sample). Tiles own disjoint pixels: no races."""
+    count covering triangles per sample). Tiles own disjoint pixels: no races.
+
+    Per row, the three edge functions give the span of covered columns by one integer
+    division each, so the inner loop only interpolates depth and tests it.
+    """
     n_samples = ox.size
     counting = count.size > 0
     for tile in prange(start.size - 1):
@@ -391,10 +442,9 @@ def _raster_tiles(
         ty0 = (tile // tiles_x) * TILE
         tx1 = min(tx0 + TILE, width) - 1
         ty1 = min(ty0 + TILE, height) - 1
-        off_e = np.empty((3, n_samples), np.int64)
         for k in range(start[tile], start[tile + 1]):
             s = items[k]
-            i0, i1, i2 = sub_v[s, 0], sub_v[s, 1], sub_v[s, 2]
+            i0, i1, i2 = _corners(s, faces, clip_v)
             x0, y0, x1, y1, x2, y2 = fx[i0], fy[i0], fx[i1], fy[i1], fx[i2], fy[i2]
             z0, z1, z2 = fz[i0], fz[i1], fz[i2]
             area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
@@ -409,38 +459,46 @@ def _raster_tiles(
             bias0 = 0 if _is_top_left(x1, y1, x2, y2) else -1
             bias1 = 0 if _is_top_left(x2, y2, x0, y0) else -1
             bias2 = 0 if _is_top_left(x0, y0, x1, y1) else -1
+            # depth plane d = z0 + dzdx (p_x - x0) + dzdy (p_y - y0), from E_1 and E_2
             f1 = (z1 - z0) / area
             f2 = (z2 - z0) / area
-            for j in range(n_samples):
-                off_e[0, j] = a0 * ox[j] + b0 * oy[j]
-                off_e[1, j] = a1 * ox[j] + b1 * oy[j]
-                off_e[2, j] = a2 * ox[j] + b2 * oy[j]
+            dzdx = f1 * a1 + f2 * a2
+            dzdy = f1 * b1 + f2 * b2
             c0 = max(bbox[s, 0], tx0)
             c1 = min(bbox[s, 2], tx1)
             r0 = max(bbox[s, 1], ty0)
             r1 = min(bbox[s, 3], ty1)
-            px0 = c0 * SUBPIXEL + HALF_PIXEL
-            for row in range(r0, r1 + 1):
-                py = row * SUBPIXEL + HALF_PIXEL
-                e0 = a0 * (px0 - x1) + b0 * (py - y1)
-                e1 = a1 * (px0 - x2) + b1 * (py - y2)
-                e2 = a2 * (px0 - x0) + b2 * (py - y0)
-                for col in range(c0, c1 + 1):
-                    for j in range(n_samples):
-                        s0 = e0 + off_e[0, j]
-                        s1 = e1 + off_e[1, j]
-                        s2 = e2 + off_e[2, j]
-                        if ((s0 + bias0) | (s1 + bias1) | (s2 + bias2)) >= 0:
-                            if counting:
-                                count[j, row, col] += 1
-                            else:
-                                z = np.float32(min(max(z0 + s1 * f1 + s2 * f2, 0.0), 1.0))
-                                if z < depth[j, row, col]:
-                                    depth[j, row, col] = z
-                                    sub_id[j, row, col] = s
-                    e0 += a0 * SUBPIXEL
-                    e1 += a1 * SUBPIXEL
-                    e2 += a2 * SUBPIXEL
+            for j in range(n_samples):
+                sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
+                for row in range(r0, r1 + 1):
+                    sy = row * SUBPIXEL + HALF_PIXEL + oy[j]
+                    e0 = a0 * (sx0 - x1) + b0 * (sy - y1) + bias0
+                    e1 = a1 * (sx0 - x2) + b1 * (sy - y2) + bias1
+                    e2 = a2 * (sx0 - x0) + b2 * (sy - y0) + bias2
+                    if c1 - c0 < NARROW:  # a few columns: test each (no divisions)
+                        lo, hi = c1 + 1, c0 - 1
+                        for col in range(c0, c1 + 1):
+                            if (e0 | e1 | e2) >= 0:
+                                lo, hi = min(lo, col), col
+                            e0 += a0 * SUBPIXEL
+                            e1 += a1 * SUBPIXEL
+                            e2 += a2 * SUBPIXEL
+                    else:
+                        lo0, hi0 = _span(e0, a0 * SUBPIXEL, c0, c1)
+                        lo1, hi1 = _span(e1, a1 * SUBPIXEL, c0, c1)
+                        lo2, hi2 = _span(e2, a2 * SUBPIXEL, c0, c1)
+                        lo, hi = max(lo0, lo1, lo2), min(hi0, hi1, hi2)
+                    if counting:
+                        for col in range(lo, hi + 1):
+                            count[j, row, col] += 1
+                        continue
+                    z_row = z0 + dzdy * (sy - y0)
+                    for col in range(lo, hi + 1):
+                        dx = col * SUBPIXEL + HALF_PIXEL + ox[j] - x0
+                        z = np.float32(min(max(z_row + dzdx * dx, 0.0), 1.0))
+                        if z < depth[j, row, col]:
+                            depth[j, row, col] = z
+                            sub_id[j, row, col] = s
 
 
 # --------------------------------------------------------------------------------------
@@ -449,15 +507,17 @@ def _raster_tiles(
 
 
 @njit(cache=True, parallel=True)
-def _resolve(sub_id, sub_v, sub_orig, n_vertices, fx, fy, fq, vb, ox0, oy0, triangle, bary):
+def _resolve(sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
     """Triangle ids per sample and perspective-correct barycentrics at sample 0."""
     n_samples, height, width = sub_id.shape
+    m = faces.shape[0]
+    n_vertices = fx.size - vb.shape[0]
     want_bary = bary.size > 0
     for row in prange(height):
         for col in range(width):
             for j in range(n_samples):
                 s = sub_id[j, row, col]
-                triangle[j, row, col] = sub_orig[s] if s >= 0 else -1
+                triangle[j, row, col] = s if s < m else clip_orig[s - m]
             if not want_bary:
                 continue
             s = sub_id[0, row, col]
@@ -466,29 +526,26 @@ def _resolve(sub_id, sub_v, sub_orig, n_vertices, fx, fy, fq, vb, ox0, oy0, tria
                 continue
             px = col * SUBPIXEL + HALF_PIXEL + ox0
             py = row * SUBPIXEL + HALF_PIXEL + oy0
-            i0, i1, i2 = sub_v[s, 0], sub_v[s, 1], sub_v[s, 2]
+            i0, i1, i2 = _corners(s, faces, clip_v)
             # screen-space barycentrics, exact in integers, then divided by w
             l0 = (fx[i2] - fx[i1]) * (py - fy[i1]) - (fy[i2] - fy[i1]) * (px - fx[i1])
             l1 = (fx[i0] - fx[i2]) * (py - fy[i2]) - (fy[i0] - fy[i2]) * (px - fx[i2])
             l2 = (fx[i1] - fx[i0]) * (py - fy[i0]) - (fy[i1] - fy[i0]) * (px - fx[i0])
             c0, c1, c2 = l0 * fq[i0], l1 * fq[i1], l2 * fq[i2]
             total = c0 + c1 + c2
-            if i0 < n_vertices:  # an unclipped triangle: its corners are the unit vectors
+            if s < m:  # an input triangle: its corners are the unit vectors
                 bary[row, col, 0] = c0 / total
                 bary[row, col, 1] = c1 / total
                 bary[row, col, 2] = c2 / total
             else:  # a clipped fan: each corner carries barycentrics of the original
+                v0, v1, v2 = i0 - n_vertices, i1 - n_vertices, i2 - n_vertices
                 for k in range(3):
-                    v = (
-                        c0 * vb[i0 - n_vertices, k]
-                        + c1 * vb[i1 - n_vertices, k]
-                        + c2 * vb[i2 - n_vertices, k]
-                    )
+                    v = c0 * vb[v0, k] + c1 * vb[v1, k] + c2 * vb[v2, k]
                     bary[row, col, k] = v / total
 
 
 # --------------------------------------------------------------------------------------
-# The public function
+# The public functions
 # --------------------------------------------------------------------------------------
 
 
@@ -503,57 +560,73 @@ def sample_offsets(samples: int) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
 
 
-def _prepare(clip, faces, width, height, samples, cull):
-    """Clip, project and set up; returns the arrays the tile kernel needs."""
+@dataclass
+class _Setup:
+    """Everything the tile kernel and the resolve need, after clipping and setup.
+
+    Triangle ids: s < M is input face s; s >= M is triangle s - M of the clipped fans,
+    whose vertices follow the N input vertices in fx, fy, fz, fq.
+    """
+
+    faces: np.ndarray
+    clip_v: np.ndarray
+    clip_orig: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    fz: np.ndarray
+    fq: np.ndarray
+    vb: np.ndarray
+    bbox: np.ndarray
+    start: np.ndarray
+    items: np.ndarray
+    ox: np.ndarray
+    oy: np.ndarray
+    stats: dict[str, int]
+
+
+def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
+    """Stages 1 to 3 and binning: clip, project, set up and bin every triangle."""
     gx, gy = guard_band(width, height)
-    n = len(clip)
-    fx = np.zeros(n, np.int64)
-    fy = np.zeros(n, np.int64)
-    fz = np.zeros(n, np.float64)
-    fq = np.zeros(n, np.float64)
+    n, m = len(clip), len(faces)
+    fx, fy = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    fz, fq = np.zeros(n, np.float64), np.zeros(n, np.float64)
     code = np.zeros(n, np.int32)
     _project_vertices(clip, width, height, gx, gy, fx, fy, fz, fq, code)
-    status = np.empty(len(faces), np.int8)
+    status = np.empty(m, np.int8)
     _classify(faces, code, status)
     vx, vy, vz, vq, vb, clip_v, clip_orig, nsub = _clip_triangles(
         clip, faces, code, status, width, height, gx, gy
     )
-    per_tri = np.where(status == 1, 1, nsub).astype(np.int64)
-    offset = np.zeros(len(faces) + 1, np.int64)
-    np.cumsum(per_tri, out=offset[1:])
-    clip_first = np.zeros(len(faces), np.int64)
-    clip_first[status == 2] = np.cumsum(nsub[status == 2]) - nsub[status == 2]
-    sub_v = np.empty((offset[-1], 3), np.int32)
-    sub_orig = np.empty(offset[-1], np.int32)
-    _gather_subtriangles(faces, status, offset, n, clip_v, clip_first, sub_v, sub_orig)
-    fx, fy = np.concatenate([fx, vx]), np.concatenate([fy, vy])
-    fz, fq = np.concatenate([fz, vz]), np.concatenate([fq, vq])
+    clip_v += n  # clipped-fan vertices are stored after the input vertices
+    clip_first = (np.cumsum(nsub) - nsub).astype(np.int64)
+    if len(vx):
+        fx, fy = np.concatenate([fx, vx]), np.concatenate([fy, vy])
+        fz, fq = np.concatenate([fz, vz]), np.concatenate([fq, vq])
     ox, oy = sample_offsets(samples)
-    bbox = np.empty((len(sub_v), 4), np.int32)
+    bbox = np.empty((m + len(clip_v), 4), np.int32)
     max_offset = int(max(np.abs(ox).max(), np.abs(oy).max()))
-    _setup(sub_v, fx, fy, CULL_MODES.index(cull), max_offset, width, height, bbox)
+    _setup(faces, clip_v, status, fx, fy, CULL_MODES.index(cull), max_offset, width, height,
+           bbox)  # fmt: skip
+    tiles_x, tiles_y = -(-width // TILE), -(-height // TILE)
+    start, items = _bin(bbox, status, clip_first, nsub, tiles_x, tiles_y, BIN_CHUNKS)
     stats = {
-        "triangles": len(faces),
+        "triangles": m,
         "clipped": int(np.count_nonzero(status == 2)),
         "dropped": int(np.count_nonzero(status == 0)),
-        "sub_triangles": len(sub_v),
+        "clipped_fan_triangles": len(clip_v),
         "drawn": int(np.count_nonzero(bbox[:, 0] >= 0)),
+        "tile_entries": len(items),
     }
-    return sub_v, sub_orig, fx, fy, fz, fq, vb, bbox, ox, oy, n, stats
+    return _Setup(faces, clip_v, clip_orig, fx, fy, fz, fq, vb, bbox, start, items, ox, oy,
+                  stats)  # fmt: skip
 
 
-def _run_tiles(prepared, width, height, depth, sub_id, count):
-    sub_v, _, fx, fy, fz, _, _, bbox, ox, oy, _, stats = prepared
-    tiles_x, tiles_y = -(-width // TILE), -(-height // TILE)
-    start, items = _bin(bbox, tiles_x, tiles_y)
-    stats["tile_entries"] = len(items)
-    t = time.perf_counter()
+def _run_tiles(st: _Setup, width, height, depth, sub_id, count) -> None:
     with numba.parallel_chunksize(1):
         _raster_tiles(
-            start, items, sub_v, fx, fy, fz, bbox, ox, oy, tiles_x, width, height,
-            depth, sub_id, count,
+            st.start, st.items, st.faces, st.clip_v, st.fx, st.fy, st.fz, st.bbox, st.ox,
+            st.oy, -(-width // TILE), width, height, depth, sub_id, count,
         )  # fmt: skip
-    return time.perf_counter() - t
 
 
 class _Threads:
@@ -605,24 +678,25 @@ def rasterize(
     timings: dict[str, float] = {}
     with _Threads(threads):
         t0 = time.perf_counter()
-        prepared = _prepare(clip, faces, width, height, samples, cull)
+        st = _prepare(clip, faces, width, height, samples, cull)
         t1 = time.perf_counter()
         depth = np.ones((samples, height, width), np.float32)
         sub_id = np.full((samples, height, width), -1, np.int32)
-        timings["raster"] = _run_tiles(
-            prepared, width, height, depth, sub_id, np.zeros((0, 0, 0), np.int32)
-        )
+        _run_tiles(st, width, height, depth, sub_id, np.zeros((0, 0, 0), np.int32))
         t2 = time.perf_counter()
-        timings["setup"] = t1 - t0
-        timings["bin"] = t2 - t1 - timings["raster"]
-        sub_v, sub_orig, fx, fy, _, fq, vb, _, ox, oy, n, stats = prepared
-        triangle = np.empty_like(sub_id)
-        bary_buf = np.empty((height, width, 3) if bary else (0, 0, 3), np.float32)
-        _resolve(sub_id, sub_v, sub_orig, n, fx, fy, fq, vb, ox[0], oy[0], triangle, bary_buf)
-        timings["resolve"] = time.perf_counter() - t2
+        if len(st.clip_v) == 0 and not bary:
+            triangle = sub_id  # without clipping, drawn ids are the input face ids
+            bary_buf = None
+        else:
+            triangle = np.empty_like(sub_id)
+            bary_buf = np.empty((height, width, 3) if bary else (0, 0, 3), np.float32)
+            _resolve(sub_id, st.faces, st.clip_v, st.clip_orig, st.fx, st.fy, st.fq, st.vb,
+                     st.ox[0], st.oy[0], triangle, bary_buf)  # fmt: skip
+        t3 = time.perf_counter()
+    timings.update(setup=t1 - t0, raster=t2 - t1, resolve=t3 - t2)
     if samples == 1:
         depth, triangle = depth[0], triangle[0]
-    return RasterResult(depth, triangle, bary_buf if bary else None, samples, timings, stats)
+    return RasterResult(depth, triangle, bary_buf if bary else None, samples, timings, st.stats)
 
 
 def coverage_count(
@@ -643,11 +717,11 @@ def coverage_count(
     _validate_cull(cull)
     clip, faces = _validate_geometry(clip, faces)
     with _Threads(threads):
-        prepared = _prepare(clip, faces, width, height, samples, cull)
+        st = _prepare(clip, faces, width, height, samples, cull)
         count = np.zeros((samples, height, width), np.int32)
         empty_f = np.zeros((0, 0, 0), np.float32)
         empty_i = np.zeros((0, 0, 0), np.int32)
-        _run_tiles(prepared, width, height, empty_f, empty_i, count)
+        _run_tiles(st, width, height, empty_f, empty_i, count)
     return count[0] if samples == 1 else count
 
 
