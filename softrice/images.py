@@ -1,0 +1,678 @@
+"""PNG output and false-colour views of the pipeline's buffers.
+
+Every lesson (``lessons/``), ``softrice render`` and ``Frame.save`` turn buffers into pictures
+with this module: the visibility buffer's triangle ids, window depth, G-buffer normals and
+albedo, coverage counts, cascade indices, error and texel-density heat maps, and contact sheets
+that put several of them side by side with a caption each.
+
+Conventions
+-----------
+* Images are arrays ``[row, col]`` (row 0 at the top), ``(H, W)`` grey or ``(H, W, 3)`` RGB.
+* Every view returns **display values**: float32 ``(..., 3)`` in [0, 1], already in the
+  sRGB-encoded space a PNG stores, so ``write_png(path, view)`` shows it as intended. Linear
+  radiance such as ``frame.image`` must go through :func:`linear_to_srgb` first
+  (:func:`albedo_to_rgb` does that for albedo).
+* Pixels without a surface (NaN, the depth clear value, id -1) get a *background* colour
+  chosen to stand out from the view's valid pixels (for depth, normals and ids no valid pixel
+  can have it; an albedo could); each function documents its default and takes a
+  ``background=`` override. :data:`BACKGROUND` is the dark blue used by the depth, albedo and
+  id views.
+* Float images are encoded to 8 bit by :func:`write_png` as ``floor(clip(x, 0, 1) * 255 + 0.5)``
+  (round half up, computed in float64), NaN -> 0.
+* ``write_png`` never leaves a half-written file: it writes a temporary file in the target
+  folder and renames it over the target (``os.replace``), removing the temporary on any error.
+
+Only NumPy, imageio and Pillow (imageio's own dependency, for the text labels) are used.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import math
+import os
+import secrets
+import struct
+import zlib
+from collections.abc import Sequence
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+from numpy.typing import ArrayLike
+from PIL import Image, ImageDraw, ImageFont
+
+__all__ = [
+    "BACKGROUND",
+    "albedo_to_rgb",
+    "colormap",
+    "colormaps",
+    "contact_sheet",
+    "count_to_rgb",
+    "depth_to_grey",
+    "ids_to_rgb",
+    "label",
+    "linear_to_srgb",
+    "normals_to_rgb",
+    "srgb_to_linear",
+    "upscale",
+    "write_png",
+]
+
+#: Dark blue for pixels without a surface (depth, albedo and id views). It is not grey, so it
+#: never looks like a depth value, and it is darker than every id colour.
+BACKGROUND: tuple[float, float, float] = (0.10, 0.12, 0.30)
+
+_Colour = tuple[float, float, float]
+
+# --------------------------------------------------------------------------------------------
+# validation helpers
+
+
+def _as_array(x: ArrayLike, name: str) -> np.ndarray:
+    try:
+        return np.asarray(x)
+    except (TypeError, ValueError) as e:  # ragged lists and the like
+        raise ValueError(f"{name} must be an array, got {type(x).__name__}: {e}") from None
+
+
+def _as_float(x: ArrayLike, name: str) -> np.ndarray:
+    a = _as_array(x, name)
+    if a.dtype == np.bool_ or not (
+        np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)
+    ):
+        raise ValueError(f"{name} must be a real-valued (float or int) array, got dtype {a.dtype}")
+    return a.astype(np.float64, copy=False)
+
+
+def _as_colour(c: ArrayLike, name: str) -> np.ndarray:
+    a = np.asarray(c, dtype=np.float64)
+    if a.shape == ():
+        a = np.repeat(a, 3)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers (RGB in [0, 1]), got {c!r}")
+    return np.clip(a, 0.0, 1.0)
+
+
+def _check_hw3(a: np.ndarray, name: str) -> None:
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise ValueError(f"{name} must have shape (H, W, 3), got {a.shape}")
+
+
+def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
+    """Any displayable image -> float32 (H, W, 3) in [0, 1] (NaN -> 0)."""
+    a = _as_array(image, name)
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[:, :, 0]
+    if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)) or a.size == 0:
+        raise ValueError(
+            f"{name} must have shape (H, W), (H, W, 1) or (H, W, 3) with H, W >= 1, got {a.shape}"
+        )
+    if a.dtype == np.bool_:
+        f = a.astype(np.float32)
+    elif a.dtype == np.uint8:
+        f = a.astype(np.float32) / 255.0
+    elif a.dtype == np.uint16:
+        f = a.astype(np.float32) / 65535.0
+    elif np.issubdtype(a.dtype, np.floating):
+        f = np.nan_to_num(a.astype(np.float32), nan=0.0, posinf=1.0, neginf=0.0)
+        f = np.clip(f, 0.0, 1.0)
+    else:
+        raise ValueError(
+            f"{name} must be float (values in [0, 1]), uint8, uint16 or bool, got dtype {a.dtype}"
+        )
+    if f.ndim == 2:
+        f = np.repeat(f[:, :, None], 3, axis=2)
+    return np.ascontiguousarray(f, dtype=np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# PNG output
+
+
+def _encode_float(a: np.ndarray) -> np.ndarray:
+    """[0, 1] floats -> uint8, round half up: floor(clip(x, 0, 1) * 255 + 0.5); NaN -> 0."""
+    x = np.fmax(a.astype(np.float64), 0.0)  # fmax turns NaN into 0
+    np.minimum(x, 1.0, out=x)
+    x *= 255.0
+    x += 0.5
+    return np.floor(x, out=x).astype(np.uint8)
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    crc = zlib.crc32(kind + data) & 0xFFFFFFFF
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
+
+
+def _png16_bytes(data: np.ndarray) -> bytes:
+    """A 16-bit RGB or RGBA PNG (Pillow, hence imageio, cannot write these)."""
+    h, w, c = data.shape
+    rows = np.zeros((h, 1 + w * c * 2), dtype=np.uint8)  # filter byte 0 (None) per row
+    rows[:, 1:] = data.astype(">u2").view(np.uint8).reshape(h, w * c * 2)
+    header = struct.pack(">IIBBBBB", w, h, 16, 2 if c == 3 else 6, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + _png_chunk(b"IHDR", header)
+        + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
+        + _png_chunk(b"IEND", b"")
+    )
+
+
+def _write_png16(path: str, data: np.ndarray) -> None:
+    with open(path, "wb") as f:
+        f.write(_png16_bytes(data))
+
+
+def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = False) -> Path:
+    """Write ``image`` to the PNG file ``path`` atomically and return the path.
+
+    ``image`` is ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA, H and W >= 1:
+
+    * float arrays hold display values in [0, 1]; they are clipped (NaN -> 0, +inf -> 1) and
+      encoded to 8 bit with round half up, ``floor(x * 255 + 0.5)``;
+    * uint8 and uint16 arrays are written as they are (8- or 16-bit PNG). Note that Pillow,
+      and so imageio, reads 16-bit RGB/RGBA PNGs back as 8 bit; 16-bit grey reads back exactly.
+
+    The file is first written to a temporary file in the same folder and then renamed over
+    ``path`` (``os.replace``), so readers never see a partial file and an existing file is
+    only replaced by a complete one; on any error the temporary file is removed. The folder
+    must exist (else ``FileNotFoundError`` naming it) unless ``mkdir=True`` creates it.
+    ``path`` must end in ``.png``. Bad shapes or dtypes raise ``ValueError``.
+    """
+    a = _as_array(image, "image")
+    if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] in (3, 4))) or 0 in a.shape:
+        raise ValueError(
+            f"image must have shape (H, W), (H, W, 3) or (H, W, 4) with H, W >= 1, got {a.shape}"
+        )
+    if np.issubdtype(a.dtype, np.floating):
+        data = _encode_float(a)
+    elif a.dtype in (np.uint8, np.uint16):
+        data = np.ascontiguousarray(a)
+    else:
+        raise ValueError(
+            f"image dtype must be float (values in [0, 1]), uint8 or uint16, got {a.dtype}; "
+            "convert it, e.g. image.astype(np.float32) / image.max()"
+        )
+
+    target = Path(path)
+    if target.suffix.lower() != ".png":
+        raise ValueError(f"path must end in .png, got {str(path)!r}")
+    folder = target.parent
+    if mkdir:
+        folder.mkdir(parents=True, exist_ok=True)
+    elif not folder.is_dir():
+        raise FileNotFoundError(
+            f"folder {str(folder)!r} for path {str(path)!r} does not exist; "
+            "create it or pass mkdir=True"
+        )
+
+    # O_EXCL with mode 0o666 so the new file gets the usual umask-based permissions.
+    while True:
+        tmp = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            break
+        except FileExistsError:  # pragma: no cover - 48 random bits collided
+            continue
+    try:
+        if data.dtype == np.uint16 and data.ndim == 3:
+            _write_png16(str(tmp), data)
+        else:
+            iio.imwrite(str(tmp), data, extension=".png")
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+# --------------------------------------------------------------------------------------------
+# sRGB transfer curve (IEC 61966-2-1)
+
+
+def linear_to_srgb(x: ArrayLike) -> np.ndarray:
+    """Encode linear values with the exact piecewise sRGB curve (IEC 61966-2-1).
+
+    ``12.92 x`` for ``x <= 0.0031308``, else ``1.055 x^(1/2.4) - 0.055``. Computed in float64,
+    returned as float32. Not clipped: negatives continue the linear segment, values above 1
+    the power segment; NaN stays NaN.
+    """
+    v = _as_float(x, "x")
+    power = 1.055 * np.power(np.maximum(v, 0.0031308), 1.0 / 2.4) - 0.055
+    return np.where(v <= 0.0031308, 12.92 * v, power).astype(np.float32)
+
+
+def srgb_to_linear(x: ArrayLike) -> np.ndarray:
+    """Decode sRGB-encoded values to linear (the inverse of :func:`linear_to_srgb`).
+
+    ``x / 12.92`` for ``x <= 0.04045``, else ``((x + 0.055) / 1.055)^2.4``. Computed in
+    float64, returned as float32; not clipped; NaN stays NaN.
+    """
+    v = _as_float(x, "x")
+    power = np.power((np.maximum(v, 0.04045) + 0.055) / 1.055, 2.4)
+    return np.where(v <= 0.04045, v / 12.92, power).astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# normalisation shared by the depth and colour-map views
+
+
+def _range(
+    v: np.ndarray, valid: np.ndarray, lo: float | None, hi: float | None
+) -> tuple[float, float]:
+    for name, bound in (("lo", lo), ("hi", hi)):
+        if bound is not None and not math.isfinite(bound):
+            raise ValueError(f"{name} must be a finite number or None, got {bound}")
+    finite = v[valid & np.isfinite(v)]
+    if lo is None:
+        lo = float(finite.min()) if finite.size else 0.0
+    if hi is None:
+        hi = float(finite.max()) if finite.size else 1.0
+    if lo > hi:
+        raise ValueError(f"need lo <= hi, got lo={lo}, hi={hi}")
+    return float(lo), float(hi)
+
+
+def _normalise(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """(v - lo) / (hi - lo) clipped to [0, 1]; an empty range maps v == lo to 0.5."""
+    with np.errstate(invalid="ignore"):
+        if hi > lo:
+            return np.clip((v - lo) / (hi - lo), 0.0, 1.0)
+        return np.where(v < lo, 0.0, np.where(v > hi, 1.0, 0.5))
+
+
+def _paint(rgb: np.ndarray, empty: np.ndarray, background: ArrayLike, name: str) -> np.ndarray:
+    rgb = np.asarray(rgb, dtype=np.float32)
+    rgb[empty] = _as_colour(background, name).astype(np.float32)
+    return rgb
+
+
+# --------------------------------------------------------------------------------------------
+# buffer views
+
+
+def depth_to_grey(
+    depth: ArrayLike,
+    empty: float | None = 1.0,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    background: ArrayLike = BACKGROUND,
+) -> np.ndarray:
+    """Depth buffer -> grey ramp, **near = white, far = black**; float32 ``(..., 3)``.
+
+    Works for window depth (cleared to ``empty=1.0``) and view depth (pass ``empty=None``;
+    NaN/inf mark empty pixels). Pixels equal to ``empty`` or not finite are empty and get
+    ``background`` (default :data:`BACKGROUND`, dark blue: never a grey). The ramp spans
+    ``[lo, hi]``, by default the min and max of the non-empty pixels, so the slight spread of
+    perspective window depth (mostly close to 1) is stretched to the full ramp; values outside
+    a given range are clipped. A constant depth (``lo == hi``) is mid grey 0.5.
+    """
+    d = _as_float(depth, "depth")
+    valid = np.isfinite(d)
+    if empty is not None:
+        valid &= d != empty
+    lo, hi = _range(d, valid, lo, hi)
+    grey = 1.0 - _normalise(np.where(valid, d, lo), lo, hi)
+    rgb = np.repeat(grey[..., None], 3, axis=-1)
+    return _paint(rgb, ~valid, background, "background")
+
+
+def normals_to_rgb(normal: ArrayLike, *, background: ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """Unit normals ``(H, W, 3)`` -> ``n * 0.5 + 0.5`` as RGB; float32 ``(H, W, 3)``.
+
+    +x is red, +y (up) green, +z blue. Pixels with any NaN component get ``background``
+    (default black, which no unit normal maps to: its darkest colour is about 0.21 grey).
+    Values are clipped to [0, 1], so non-unit input still displays.
+    """
+    n = _as_float(normal, "normal")
+    _check_hw3(n, "normal")
+    empty = np.isnan(n).any(axis=-1)
+    rgb = np.clip(np.nan_to_num(n, nan=0.0) * 0.5 + 0.5, 0.0, 1.0)
+    return _paint(rgb, empty, background, "background")
+
+
+def albedo_to_rgb(albedo: ArrayLike, *, background: ArrayLike = BACKGROUND) -> np.ndarray:
+    """Linear albedo ``(H, W, 3)`` -> sRGB-encoded display values; float32 ``(H, W, 3)``.
+
+    Clipped to [0, 1] and encoded with :func:`linear_to_srgb`. Pixels with any NaN component
+    get ``background`` (default :data:`BACKGROUND`).
+    """
+    a = _as_float(albedo, "albedo")
+    _check_hw3(a, "albedo")
+    empty = np.isnan(a).any(axis=-1)
+    rgb = linear_to_srgb(np.clip(np.nan_to_num(a, nan=0.0), 0.0, 1.0))
+    return _paint(rgb, empty, background, "background")
+
+
+_GOLDEN64 = np.uint64(0x9E3779B97F4A7C15)  # 2^64 / golden ratio
+
+
+def _splitmix64(u: np.ndarray) -> np.ndarray:
+    """The splitmix64 finaliser: a bijective 64-bit integer hash (wrap-around arithmetic)."""
+    z = u + _GOLDEN64
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+def _hsv_to_rgb(h: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    k = np.stack([(5.0 + h * 6.0) % 6.0, (3.0 + h * 6.0) % 6.0, (1.0 + h * 6.0) % 6.0], axis=-1)
+    w = np.clip(np.minimum(k, 4.0 - k), 0.0, 1.0)
+    return v[..., None] - (v * s)[..., None] * w
+
+
+def ids_to_rgb(ids: ArrayLike, *, background: ArrayLike = BACKGROUND) -> np.ndarray:
+    """Integer id buffer (triangle, mesh, cascade index; -1 empty) -> colours; ``(..., 3)``.
+
+    Deterministic, no RNG state: the hue is the Fibonacci hash ``frac(id / golden ratio)``
+    plus a little jitter, so consecutive ids are at least 80 degrees of hue apart; saturation
+    (0.55-1), value (0.75-1) and the jitter come from the splitmix64 hash of the id. Every
+    id colour is bright; negative ids are empty and get ``background``
+    (default :data:`BACKGROUND`, darker than any id colour).
+    """
+    a = _as_array(ids, "ids")
+    if not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"ids must be an integer array (-1 = empty), got dtype {a.dtype}")
+    empty = a < 0
+    u = np.where(empty, 0, a).astype(np.uint64)
+    z = _splitmix64(u)
+    scale = 1.0 / 65535.0
+    jitter = (z & np.uint64(0xFFFF)).astype(np.float64) * scale - 0.5
+    sat = 0.55 + 0.45 * ((z >> np.uint64(16)) & np.uint64(0xFFFF)).astype(np.float64) * scale
+    val = 0.75 + 0.25 * ((z >> np.uint64(32)) & np.uint64(0xFFFF)).astype(np.float64) * scale
+    hue = ((u * _GOLDEN64) >> np.uint64(11)).astype(np.float64) * 2.0**-53
+    hue = (hue + 0.16 * jitter) % 1.0
+    rgb = _hsv_to_rgb(hue, sat, val)
+    return _paint(rgb, empty, background, "background")
+
+
+def _hex(codes: str) -> np.ndarray:
+    """'#rrggbb #rrggbb ...' -> (n, 3) floats in [0, 1]."""
+    return np.array([[int(c[i : i + 2], 16) / 255.0 for i in (1, 3, 5)] for c in codes.split()])
+
+
+# Control points, evenly spaced on [0, 1], interpolated linearly in display (sRGB) space.
+_COLORMAPS: dict[str, np.ndarray] = {
+    # matplotlib's viridis sampled at 9 points: perceptually uniform, lightness increasing.
+    "viridis": _hex("#440154 #472d7b #3b528b #2c728e #21918c #28ae80 #5ec962 #addc30 #fde725"),
+    # black -> dark red -> red -> orange -> yellow -> white, lightness increasing.
+    "heat": np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [0.45, 0.0, 0.0],
+            [0.85, 0.12, 0.0],
+            [1.0, 0.5, 0.0],
+            [1.0, 0.85, 0.1],
+            [1.0, 1.0, 1.0],
+        ]
+    ),
+    # Moreland's diverging cool-warm (matplotlib "coolwarm") sampled at 9 points; grey centre.
+    "coolwarm": _hex("#3b4cc0 #6688ee #88abfd #b8d0f9 #dddddd #f5c4ac #f39475 #dd604d #b40426"),
+}
+
+
+def colormaps() -> list[str]:
+    """Names accepted by :func:`colormap`."""
+    return list(_COLORMAPS)
+
+
+def colormap(
+    values: ArrayLike,
+    name: str = "viridis",
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    background: ArrayLike = (0.5, 0.5, 0.5),
+) -> np.ndarray:
+    """Scalar buffer -> colour-mapped RGB, float32 ``(..., 3)``; for heat and error maps.
+
+    ``name`` is ``"viridis"`` (sequential), ``"heat"`` (black-red-yellow-white, sequential) or
+    ``"coolwarm"`` (diverging, grey at the centre: give ``lo = -hi`` for signed errors). Values
+    are normalised over ``[lo, hi]`` (default: min and max of the finite values; values outside
+    are clipped, +inf maps to the top, -inf to the bottom; a constant image maps to the middle)
+    and interpolated linearly between a few built-in control points. NaN gets ``background``
+    (default mid grey 0.5, which none of the three maps contains).
+    """
+    if name not in _COLORMAPS:
+        raise ValueError(f"name must be one of {colormaps()}, got {name!r}")
+    v = _as_float(values, "values")
+    nan = np.isnan(v)
+    lo, hi = _range(v, ~nan, lo, hi)
+    t = _normalise(np.where(nan, lo, v), lo, hi)
+    table = _COLORMAPS[name]
+    xp = np.linspace(0.0, 1.0, len(table))
+    rgb = np.stack([np.interp(t, xp, table[:, c]) for c in range(3)], axis=-1)
+    return _paint(rgb, nan, background, "background")
+
+
+_COUNT_COLOURS = np.array(
+    [
+        [0.0, 0.0, 0.0],  # 0: not covered, black
+        [0.7, 0.7, 0.7],  # 1: covered once, grey
+        [1.0, 0.15, 0.1],  # 2: covered twice, red
+        [1.0, 0.6, 0.0],  # 3: orange
+        [1.0, 1.0, 0.2],  # 4 and more: yellow
+    ]
+)
+
+
+def count_to_rgb(counts: ArrayLike) -> np.ndarray:
+    """Coverage counts -> 0 black, 1 grey, 2 red, 3 orange, 4+ yellow; float32 ``(..., 3)``.
+
+    Shows at a glance where a fill rule or MSAA covers a pixel twice (cracks are black, double
+    coverage is red). ``counts`` must be a non-negative integer (or bool) array.
+    """
+    c = _as_array(counts, "counts")
+    if not (np.issubdtype(c.dtype, np.integer) or c.dtype == np.bool_):
+        raise ValueError(
+            f"counts must be an integer or bool array, got dtype {c.dtype}; "
+            "use counts.astype(np.int32)"
+        )
+    c = c.astype(np.int64)
+    if c.size and c.min() < 0:
+        raise ValueError(f"counts must be >= 0, got a minimum of {c.min()}")
+    idx = np.minimum(c, len(_COUNT_COLOURS) - 1)
+    return _COUNT_COLOURS[idx].astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# text labels and layout
+
+
+@functools.lru_cache(maxsize=8)
+def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    try:
+        return ImageFont.load_default(size=size)  # Pillow's built-in scalable font
+    except Exception:  # pragma: no cover - Pillow built without FreeType
+        return ImageFont.load_default()
+
+
+def _text_size(text: str, font_size: int) -> tuple[int, int, int]:
+    """(width, height, line height) of the text block, margins included."""
+    font = _font(font_size)
+    if hasattr(font, "getmetrics"):
+        ascent, descent = font.getmetrics()
+        line_h = ascent + descent
+    else:  # pragma: no cover - bitmap fallback font
+        line_h = font.getbbox("Ag")[3] + 1
+    lines = text.split("\n")
+    width = max(int(math.ceil(font.getlength(line))) for line in lines)
+    margin = max(2, font_size // 4)
+    return width + 2 * margin, len(lines) * line_h + 2 * margin, line_h
+
+
+def _text_strip(text: str, width: int, font_size: int) -> np.ndarray:
+    """White text on black, float32 (h, width) in [0, 1]; text past ``width`` is cut off."""
+    _, height, line_h = _text_size(text, font_size)
+    margin = max(2, font_size // 4)
+    canvas = Image.new("L", (width, height), 0)
+    draw = ImageDraw.Draw(canvas)
+    for k, line in enumerate(text.split("\n")):
+        draw.text((margin, margin + k * line_h), line, fill=255, font=_font(font_size))
+    return np.asarray(canvas, dtype=np.float32) / 255.0
+
+
+def _check_font_size(font_size: int) -> None:
+    if isinstance(font_size, bool) or not isinstance(font_size, int) or font_size < 6:
+        raise ValueError(f"font_size must be an integer >= 6, got {font_size!r}")
+
+
+def label(
+    image: ArrayLike, text: str, *, position: str = "above", font_size: int = 12
+) -> np.ndarray:
+    """A copy of ``image`` with ``text`` in white on a black bar; float32 ``(H', W', 3)``.
+
+    ``position="above"`` (default) adds the bar above the image; the result is widened to the
+    text's width if the image is narrower (the image centred on black), so the text is never
+    cut. ``position="on"`` draws the bar over the top rows, keeping the shape (long text is
+    cut at the right edge). ``text`` may hold several lines separated by ``"\\n"``.
+    ``image`` is (H, W) or (H, W, 3), float in [0, 1], uint8, uint16 or bool.
+    """
+    img = _to_rgb_float(image, "image")
+    if not isinstance(text, str):
+        raise ValueError(f"text must be a str, got {type(text).__name__}")
+    if position not in ("above", "on"):
+        raise ValueError(f"position must be 'above' or 'on', got {position!r}")
+    _check_font_size(font_size)
+    h, w = img.shape[:2]
+    if position == "on":
+        out = img.copy()
+        strip = _text_strip(text, w, font_size)[:h]
+        out[: strip.shape[0]] = strip[..., None]
+        return out
+    text_w, _, _ = _text_size(text, font_size)
+    width = max(w, text_w)
+    strip = _text_strip(text, width, font_size)
+    out = np.zeros((strip.shape[0] + h, width, 3), dtype=np.float32)
+    out[: strip.shape[0]] = strip[..., None]
+    x0 = (width - w) // 2
+    out[strip.shape[0] :, x0 : x0 + w] = img
+    return out
+
+
+def contact_sheet(
+    images: Sequence[ArrayLike],
+    labels: Sequence[str] | None = None,
+    columns: int | None = None,
+    pad: int = 4,
+    background: ArrayLike = (0.25, 0.25, 0.25),
+    *,
+    font_size: int = 12,
+) -> np.ndarray:
+    """Tile images on a grid with a caption above each; float32 ``(H, W, 3)`` in [0, 1].
+
+    ``images`` may mix (H, W) grey and (H, W, 3) RGB (float in [0, 1], uint8, uint16 or bool)
+    of different sizes: every cell is as large as the largest image (and as wide as the
+    widest caption), each image centred in its cell. ``labels`` (one per image, or None for
+    no captions) are drawn as white text on a black bar at the top of the cell. ``columns``
+    defaults to ``ceil(sqrt(len(images)))``; cells fill row by row. ``pad`` pixels of
+    ``background`` (default dark grey) separate the cells and frame the sheet.
+    """
+    if isinstance(images, np.ndarray) or not isinstance(images, Sequence) or not images:
+        raise ValueError("images must be a non-empty list of arrays")
+    tiles = [_to_rgb_float(im, f"images[{k}]") for k, im in enumerate(images)]
+    n = len(tiles)
+    if labels is not None:
+        if isinstance(labels, str) or len(labels) != n:
+            raise ValueError(f"labels must be a list of {n} strings (one per image) or None")
+        if not all(isinstance(t, str) for t in labels):
+            raise ValueError("labels must all be str")
+    if columns is None:
+        columns = math.ceil(math.sqrt(n))
+    if isinstance(columns, bool) or not isinstance(columns, int) or columns < 1:
+        raise ValueError(f"columns must be a positive integer or None, got {columns!r}")
+    if isinstance(pad, bool) or not isinstance(pad, int) or pad < 0:
+        raise ValueError(f"pad must be a non-negative integer, got {pad!r}")
+    _check_font_size(font_size)
+    bg = _as_colour(background, "background").astype(np.float32)
+
+    columns = min(columns, n)
+    rows = math.ceil(n / columns)
+    cell_w = max(t.shape[1] for t in tiles)
+    cell_h = max(t.shape[0] for t in tiles)
+    label_h = 0
+    if labels is not None:
+        sizes = [_text_size(t, font_size) for t in labels]
+        cell_w = max(cell_w, *(s[0] for s in sizes))
+        label_h = max(s[1] for s in sizes)
+
+    sheet_h = rows * (label_h + cell_h) + (rows + 1) * pad
+    sheet_w = columns * cell_w + (columns + 1) * pad
+    sheet = np.empty((sheet_h, sheet_w, 3), dtype=np.float32)
+    sheet[:] = bg
+    for k, tile in enumerate(tiles):
+        r, c = divmod(k, columns)
+        y = pad + r * (label_h + cell_h + pad)
+        x = pad + c * (cell_w + pad)
+        if labels is not None:
+            strip = _text_strip(labels[k], cell_w, font_size)
+            sheet[y : y + strip.shape[0], x : x + cell_w] = strip[..., None]
+            sheet[y + strip.shape[0] : y + label_h, x : x + cell_w] = 0.0
+        h, w = tile.shape[:2]
+        ty = y + label_h + (cell_h - h) // 2
+        tx = x + (cell_w - w) // 2
+        sheet[ty : ty + h, tx : tx + w] = tile
+    return sheet
+
+
+def upscale(
+    image: ArrayLike,
+    factor: int,
+    *,
+    grid: bool = False,
+    grid_colour: ArrayLike = (0.35, 0.35, 0.35),
+) -> np.ndarray:
+    """Nearest-neighbour enlargement: each pixel becomes a ``factor`` x ``factor`` block.
+
+    For showing tiny rasterizer tests (16 x 16 pixels) in lessons. Works on (H, W) and
+    (H, W, C) arrays of any dtype and returns the same dtype, shape ``(H*factor, W*factor[, C])``.
+    ``grid=True`` (``factor >= 3``, float, uint8 or uint16 images) draws 1-pixel lines of
+    ``grid_colour`` (RGB in [0, 1]; its mean for grey images, alpha 1 for RGBA) on the first
+    row and column of every block and on the last row and column, so pixel ``(i, j)`` is the
+    cell whose top-left grid corner is at ``(i*factor, j*factor)``.
+    """
+    a = _as_array(image, "image")
+    if a.ndim not in (2, 3) or 0 in a.shape:
+        raise ValueError(f"image must have shape (H, W) or (H, W, C) with H, W >= 1, got {a.shape}")
+    if isinstance(factor, bool) or not isinstance(factor, int | np.integer) or factor < 1:
+        raise ValueError(f"factor must be a positive integer, got {factor!r}")
+    factor = int(factor)
+    out = np.repeat(np.repeat(a, factor, axis=0), factor, axis=1)
+    if not grid:
+        return out
+    if factor < 3:
+        raise ValueError(f"grid=True needs factor >= 3 to leave room in the cells, got {factor}")
+    colour = _as_colour(grid_colour, "grid_colour")
+    if np.issubdtype(a.dtype, np.floating):
+        scale = 1.0
+    elif a.dtype in (np.uint8, np.uint16):
+        scale = float(np.iinfo(a.dtype).max)
+    else:
+        raise ValueError(
+            f"grid=True needs a float, uint8 or uint16 image, got dtype {a.dtype}; "
+            "colour it first (e.g. ids_to_rgb) or pass grid=False"
+        )
+    if a.ndim == 2:
+        value: np.ndarray = np.asarray(colour.mean())
+    elif a.shape[2] == 3:
+        value = colour
+    elif a.shape[2] == 4:
+        value = np.append(colour, 1.0)
+    else:
+        value = np.full(a.shape[2], colour.mean())
+    value = value * scale
+    if scale != 1.0:
+        value = np.round(value)
+    value = value.astype(a.dtype)
+    out[::factor] = value
+    out[:, ::factor] = value
+    out[-1] = value
+    out[:, -1] = value
+    return out

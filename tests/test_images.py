@@ -1,0 +1,428 @@
+"""Tests for softrice.images: PNG output, sRGB curve, false-colour views, labels, layout."""
+
+from __future__ import annotations
+
+import os
+import struct
+import warnings
+import zlib
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from softrice import images as im
+
+# --------------------------------------------------------------------------------------------
+# write_png
+
+
+def _rng(seed: int = 0) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+@pytest.mark.parametrize("shape", [(5, 7), (5, 7, 3), (5, 7, 4), (1, 1)])
+def test_png_round_trip_uint8_exact(tmp_path, shape):
+    a = _rng().integers(0, 256, size=shape, dtype=np.uint8)
+    out = im.write_png(tmp_path / "a.png", a)
+    assert out == tmp_path / "a.png"
+    b = iio.imread(out)
+    assert b.dtype == np.uint8 and b.shape == a.shape
+    np.testing.assert_array_equal(b, a)
+
+
+def test_png_round_trip_uint16_grey_exact(tmp_path):
+    a = _rng(1).integers(0, 65536, size=(6, 9), dtype=np.uint16)
+    a[0, 0], a[0, 1] = 0, 65535
+    b = iio.imread(im.write_png(tmp_path / "g16.png", a))
+    assert b.dtype == np.uint16
+    np.testing.assert_array_equal(b, a)
+
+
+def _decode_png16(raw: bytes) -> np.ndarray:
+    """Minimal decoder for the filter-0 16-bit colour PNGs write_png produces."""
+    assert raw[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, header = 8, b"", None
+    while pos < len(raw):
+        (n,) = struct.unpack(">I", raw[pos : pos + 4])
+        kind, data = raw[pos + 4 : pos + 8], raw[pos + 8 : pos + 8 + n]
+        (crc,) = struct.unpack(">I", raw[pos + 8 + n : pos + 12 + n])
+        assert crc == zlib.crc32(kind + data) & 0xFFFFFFFF
+        if kind == b"IHDR":
+            header = struct.unpack(">IIBBBBB", data)
+        elif kind == b"IDAT":
+            idat += data
+        pos += 12 + n
+    w, h, depth, colour_type = header[:4]
+    assert depth == 16
+    c = {2: 3, 6: 4}[colour_type]
+    rows = np.frombuffer(zlib.decompress(idat), dtype=np.uint8).reshape(h, 1 + w * c * 2)
+    assert np.all(rows[:, 0] == 0)
+    return rows[:, 1:].copy().view(">u2").reshape(h, w, c).astype(np.uint16)
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_png_uint16_colour_written_as_is(tmp_path, channels):
+    a = _rng(2).integers(0, 65536, size=(4, 5, channels), dtype=np.uint16)
+    path = im.write_png(tmp_path / "c16.png", a)
+    np.testing.assert_array_equal(_decode_png16(path.read_bytes()), a)
+    # Pillow recognises it as a valid PNG of the right size (it reads it back as 8 bit).
+    assert iio.imread(path).shape == a.shape
+
+
+def test_png_float_encoding_round_half_up(tmp_path):
+    x = np.array([[0.0, 1.0, 0.5, -0.2, 1.7, np.nan, np.inf, -np.inf, 0.25, 0.75]])
+    b = iio.imread(im.write_png(tmp_path / "f.png", x))
+    np.testing.assert_array_equal(b[0], [0, 255, 128, 0, 255, 0, 255, 0, 64, 191])
+    # Exact halves n + 0.5: round half *up* gives n + 1 (half-to-even would give n for even n).
+    n = np.arange(255)
+    x = (n + 0.5) / 255.0
+    exact = x * 255.0 == n + 0.5
+    assert exact.sum() > 100  # most halves are exact in float64
+    b = iio.imread(im.write_png(tmp_path / "h.png", x[None, :]))[0]
+    np.testing.assert_array_equal(b[exact], n[exact] + 1)
+    # float32 input, and the rule at random values
+    v = _rng(3).random((8, 8, 3)).astype(np.float32)
+    b = iio.imread(im.write_png(tmp_path / "r.png", v))
+    np.testing.assert_array_equal(b, np.floor(v.astype(np.float64) * 255 + 0.5).astype(np.uint8))
+
+
+def test_png_overwrites_existing_file_completely(tmp_path):
+    path = tmp_path / "x.png"
+    im.write_png(path, np.zeros((40, 40, 3), np.uint8))
+    im.write_png(str(path), np.full((2, 3), 7, np.uint8))  # str path works too
+    np.testing.assert_array_equal(iio.imread(path), np.full((2, 3), 7, np.uint8))
+    assert os.listdir(tmp_path) == ["x.png"]
+
+
+def test_png_permissions_like_a_normal_file(tmp_path):
+    ref = tmp_path / "ref.bin"
+    ref.write_bytes(b"")
+    path = im.write_png(tmp_path / "p.png", np.zeros((2, 2), np.uint8))
+    assert (path.stat().st_mode & 0o777) == (ref.stat().st_mode & 0o777)
+
+
+def _partial_imwrite(uri, image, **kwargs):
+    with open(uri, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\npartial")
+    raise OSError("disk full (simulated)")
+
+
+@pytest.mark.parametrize("existing", [False, True])
+def test_png_failure_mid_write_leaves_nothing(tmp_path, monkeypatch, existing):
+    path = tmp_path / "out.png"
+    if existing:
+        path.write_bytes(b"old contents")
+    monkeypatch.setattr(iio, "imwrite", _partial_imwrite)
+    with pytest.raises(OSError, match="disk full"):
+        im.write_png(path, np.zeros((3, 3, 3), np.float32))
+    if existing:
+        assert path.read_bytes() == b"old contents"
+        assert os.listdir(tmp_path) == ["out.png"]
+    else:
+        assert os.listdir(tmp_path) == []
+
+
+def test_png_interrupt_in_16_bit_writer_leaves_nothing(tmp_path, monkeypatch):
+    def boom(data):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(im, "_png16_bytes", boom)
+    with pytest.raises(KeyboardInterrupt):
+        im.write_png(tmp_path / "a.png", np.zeros((2, 2, 3), np.uint16))
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize(
+    "image",
+    [
+        np.zeros((4, 4, 2), np.uint8),
+        np.zeros((4, 4, 5), np.uint8),
+        np.zeros(16, np.uint8),
+        np.zeros((2, 4, 4, 3), np.uint8),
+        np.zeros((0, 4), np.uint8),
+        np.zeros((4, 4), np.int32),
+        np.zeros((4, 4), np.bool_),
+        np.zeros((4, 4), np.complex64),
+        np.zeros((4, 4), object),
+    ],
+)
+def test_png_bad_shape_or_dtype_raises(tmp_path, image):
+    with pytest.raises(ValueError, match="image"):
+        im.write_png(tmp_path / "bad.png", image)
+    assert os.listdir(tmp_path) == []
+
+
+def test_png_needs_png_suffix(tmp_path):
+    with pytest.raises(ValueError, match=r"path.*\.png"):
+        im.write_png(tmp_path / "a.jpg", np.zeros((2, 2), np.uint8))
+
+
+def test_png_missing_folder(tmp_path):
+    missing = tmp_path / "no" / "such"
+    with pytest.raises(FileNotFoundError, match="mkdir=True") as e:
+        im.write_png(missing / "a.png", np.zeros((2, 2), np.uint8))
+    assert str(missing) in str(e.value)
+    assert not missing.exists()
+    path = im.write_png(missing / "a.png", np.zeros((2, 2), np.uint8), mkdir=True)
+    assert path.is_file()
+
+
+# --------------------------------------------------------------------------------------------
+# sRGB
+
+
+def test_srgb_known_values():
+    assert float(im.linear_to_srgb(0.0)) == 0.0
+    assert float(im.linear_to_srgb(1.0)) == pytest.approx(1.0, abs=1e-7)
+    assert float(im.linear_to_srgb(0.5)) == pytest.approx(0.7353569830524495, abs=1e-7)
+    assert float(im.srgb_to_linear(0.7353569830524495)) == pytest.approx(0.5, abs=1e-7)
+    assert float(im.srgb_to_linear(1.0)) == pytest.approx(1.0, abs=1e-7)
+    assert float(im.linear_to_srgb(0.001)) == pytest.approx(0.01292, abs=1e-8)  # linear part
+    assert float(im.srgb_to_linear(0.02)) == pytest.approx(0.02 / 12.92, abs=1e-9)
+
+
+def test_srgb_matches_iec_61966_2_1_formula():
+    x = np.concatenate([np.linspace(0.0, 0.01, 2001), np.linspace(0.01, 1.0, 2001)])
+    ref = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
+    np.testing.assert_allclose(im.linear_to_srgb(x), ref, rtol=2e-7, atol=1e-9)
+
+    ref_back = np.where(ref <= 0.04045, ref / 12.92, ((ref + 0.055) / 1.055) ** 2.4)
+    np.testing.assert_allclose(im.srgb_to_linear(ref), ref_back, rtol=2e-7, atol=1e-9)
+
+
+def test_srgb_threshold_continuity():
+    t = 0.0031308
+    below, above = np.nextafter(t, 0.0), np.nextafter(t, 1.0)
+    enc = im.linear_to_srgb(np.array([below, t, above]))
+    assert np.ptp(enc) < 1e-6
+    assert enc[1] == pytest.approx(0.04045, abs=1e-6)
+    t2 = 0.04045
+    dec = im.srgb_to_linear(np.array([np.nextafter(t2, 0.0), t2, np.nextafter(t2, 1.0)]))
+    assert np.ptp(dec) < 1e-6
+    assert dec[1] == pytest.approx(t, abs=1e-6)
+
+
+def test_srgb_round_trip_dtype_monotone():
+    x = np.linspace(0.0, 1.0, 1001, dtype=np.float32)
+    enc = im.linear_to_srgb(x)
+    assert enc.dtype == np.float32 and im.linear_to_srgb(x.astype(np.float64)).dtype == np.float32
+    assert np.all(np.diff(enc) > 0)
+    back = im.srgb_to_linear(enc)
+    assert back.dtype == np.float32
+    np.testing.assert_allclose(back, x, atol=2e-6)
+    nan = im.linear_to_srgb(np.array([np.nan, -0.1], np.float32))
+    assert np.isnan(nan[0]) and nan[1] == pytest.approx(-1.292, rel=1e-6)
+
+
+# --------------------------------------------------------------------------------------------
+# depth, normals, albedo
+
+
+def test_depth_to_grey_near_is_white_far_black_empty_background():
+    d = np.array([[0.2, 0.5, 0.8], [1.0, np.nan, 0.35]], np.float32)
+    g = im.depth_to_grey(d)
+    assert g.shape == (2, 3, 3) and g.dtype == np.float32
+    np.testing.assert_allclose(g[0, 0], 1.0)  # nearest
+    np.testing.assert_allclose(g[0, 2], 0.0, atol=1e-7)  # farthest
+    assert g[0, 0, 0] > g[1, 2, 0] > g[0, 1, 0] > g[0, 2, 0]
+    for px in (g[1, 0], g[1, 1]):  # cleared and NaN pixels
+        np.testing.assert_allclose(px, im.BACKGROUND, atol=1e-7)
+        assert not (px[0] == px[1] == px[2])  # background is never a grey
+
+
+def test_depth_to_grey_constant_and_all_empty_are_finite():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        g = im.depth_to_grey(np.full((4, 4), 0.7, np.float32))
+        assert np.all(np.isfinite(g))
+        np.testing.assert_allclose(g, 0.5)
+        e = im.depth_to_grey(np.ones((3, 3), np.float32))
+        np.testing.assert_allclose(e, np.broadcast_to(im.BACKGROUND, (3, 3, 3)), atol=1e-7)
+
+
+def test_depth_to_grey_given_range_and_view_depth():
+    d = np.array([[1.0, 2.0, 3.0, 10.0, np.inf]])
+    g = im.depth_to_grey(d, empty=None, lo=2.0, hi=4.0)[0, :, 0]
+    np.testing.assert_allclose(g[:4], [1.0, 1.0, 0.5, 0.0])  # clipped outside [lo, hi]
+    np.testing.assert_allclose(im.depth_to_grey(d, empty=None)[0, 4], im.BACKGROUND, atol=1e-7)
+    with pytest.raises(ValueError, match="lo <= hi"):
+        im.depth_to_grey(d, lo=3.0, hi=2.0)
+
+
+def test_normals_to_rgb():
+    n = np.array([[[0, 0, 1], [1, 0, 0], [0, -1, 0], [np.nan, np.nan, np.nan]]], np.float32)
+    rgb = im.normals_to_rgb(n)
+    assert rgb.dtype == np.float32 and rgb.shape == (1, 4, 3)
+    np.testing.assert_allclose(rgb[0, :3], [[0.5, 0.5, 1.0], [1.0, 0.5, 0.5], [0.5, 0.0, 0.5]])
+    np.testing.assert_array_equal(rgb[0, 3], [0, 0, 0])
+    with pytest.raises(ValueError, match="normal"):
+        im.normals_to_rgb(np.zeros((4, 4)))
+
+
+def test_albedo_to_rgb():
+    a = np.array([[[0.5, 0.0, 1.0], [np.nan, 0.2, 0.2]]], np.float32)
+    rgb = im.albedo_to_rgb(a)
+    np.testing.assert_allclose(rgb[0, 0], [0.7353569830524495, 0.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(rgb[0, 1], im.BACKGROUND, atol=1e-7)
+    assert rgb.dtype == np.float32
+
+
+# --------------------------------------------------------------------------------------------
+# ids, colour maps, counts
+
+
+def test_ids_to_rgb_deterministic_distinct_background():
+    ids = np.arange(-1, 10000, dtype=np.int32)
+    a = im.ids_to_rgb(ids)
+    assert a.dtype == np.float32 and a.shape == (10001, 3)
+    np.testing.assert_array_equal(a, im.ids_to_rgb(ids))
+    np.testing.assert_array_equal(a, im.ids_to_rgb(ids.astype(np.int64)))
+    np.testing.assert_allclose(a[0], im.BACKGROUND, atol=1e-7)
+    colours = a[1:]
+    assert colours.min() >= 0.0 and colours.max() <= 1.0
+    neighbours = np.linalg.norm(np.diff(colours, axis=0), axis=1)
+    assert neighbours.min() > 0.3, neighbours.min()
+    # every id colour is far from the background
+    assert np.linalg.norm(colours - np.asarray(im.BACKGROUND), axis=1).min() > 0.4
+    # mostly distinct overall
+    assert len(np.unique(np.round(colours, 3), axis=0)) > 9990
+    # ids as a 2-D buffer, large ids work
+    assert im.ids_to_rgb(np.array([[2**40, -1]])).shape == (1, 2, 3)
+
+
+def test_ids_to_rgb_rejects_floats():
+    with pytest.raises(ValueError, match="ids"):
+        im.ids_to_rgb(np.zeros((2, 2), np.float32))
+
+
+def test_colormap_endpoints_range_nan():
+    v = np.array([[0.0, 0.5, 1.0, np.nan]])
+    rgb = im.colormap(v)
+    assert rgb.dtype == np.float32 and rgb.shape == (1, 4, 3)
+    np.testing.assert_allclose(rgb[0, 0], np.array([0x44, 0x01, 0x54]) / 255, atol=1e-6)
+    np.testing.assert_allclose(rgb[0, 2], np.array([0xFD, 0xE7, 0x25]) / 255, atol=1e-6)
+    np.testing.assert_allclose(rgb[0, 3], 0.5)
+    # given range clips; constant data maps to the middle; inf goes to the ends
+    h = im.colormap(np.array([-5.0, 0.0, 5.0, np.inf, -np.inf]), "heat", lo=0.0, hi=1.0)
+    np.testing.assert_allclose(h[[0, 1, 4]], 0.0)
+    np.testing.assert_allclose(h[[2, 3]], 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c = im.colormap(np.full(3, 2.0), "coolwarm")
+        np.testing.assert_allclose(c, np.full((3, 3), 0xDD / 255), atol=1e-6)
+        assert np.all(im.colormap(np.full(2, np.nan)) == 0.5)
+    with pytest.raises(ValueError, match="name"):
+        im.colormap(v, "jet")
+
+
+@pytest.mark.parametrize("name", ["viridis", "heat"])
+def test_sequential_colormaps_get_lighter(name):
+    rgb = im.colormap(np.linspace(0, 1, 256), name).astype(np.float64)
+    luma = rgb @ np.array([0.2126, 0.7152, 0.0722])
+    assert np.all(np.diff(luma) > -1e-9)
+    assert set(im.colormaps()) == {"viridis", "heat", "coolwarm"}
+
+
+def test_count_to_rgb():
+    c = im.count_to_rgb(np.array([[0, 1, 2, 3, 4, 9]]))
+    assert c.dtype == np.float32 and c.shape == (1, 6, 3)
+    np.testing.assert_array_equal(c[0, 0], [0, 0, 0])
+    assert c[0, 1, 0] == c[0, 1, 1] == c[0, 1, 2] > 0.5  # grey
+    assert c[0, 2, 0] > 0.9 and c[0, 2, 1] < 0.3  # red
+    np.testing.assert_array_equal(c[0, 4], c[0, 5])  # 4+ all yellow
+    assert c[0, 5, 0] > 0.9 and c[0, 5, 1] > 0.9
+    with pytest.raises(ValueError, match=">= 0"):
+        im.count_to_rgb(np.array([-1, 0]))
+    with pytest.raises(ValueError, match="counts"):
+        im.count_to_rgb(np.array([0.0, 1.0]))
+
+
+# --------------------------------------------------------------------------------------------
+# labels, contact sheets, upscaling
+
+
+def test_label_above_keeps_image_and_draws_white_on_black():
+    img = np.full((30, 120, 3), 0.5, np.float32)
+    out = im.label(img, "Hello, shadows")
+    assert out.dtype == np.float32 and out.shape[1] == 120 and out.shape[0] > 30
+    bar = out[: out.shape[0] - 30]
+    np.testing.assert_array_equal(out[-30:], img)
+    assert bar.max() > 0.9 and np.median(bar) == 0.0  # white text on a black bar
+    assert np.all(bar[..., 0] == bar[..., 2])  # text is grey-scale (white)
+
+
+def test_label_widens_narrow_images_and_on_keeps_shape():
+    tiny = np.ones((4, 4), np.float32)
+    out = im.label(tiny, "a label much wider than four pixels")
+    assert out.shape[1] > 100
+    rows = out[-4:]
+    cols = np.flatnonzero(rows[..., 0].max(axis=0) > 0)
+    assert len(cols) == 4 and abs((cols[0] + cols[-1]) / 2 - (out.shape[1] - 1) / 2) <= 1
+    img = np.full((40, 60, 3), 0.5, np.float32)
+    on = im.label(img, "on top", position="on")
+    assert on.shape == img.shape and on[:18].max() > 0.9 and np.all(on[-5:] == 0.5)
+    multi = im.label(img, "one\ntwo")
+    assert multi.shape[0] > im.label(img, "one").shape[0]
+    with pytest.raises(ValueError, match="position"):
+        im.label(img, "x", position="below")
+
+
+def test_contact_sheet_shape_and_tiles():
+    rng = _rng(5)
+    tiles = [
+        rng.random((10, 20, 3)).astype(np.float32),
+        rng.random((16, 8)).astype(np.float32),  # grey, different size
+        rng.random((5, 5, 3)).astype(np.float32),
+    ]
+    names = ["first", "second tile", "3"]
+    pad = 3
+    sheet = im.contact_sheet(tiles, names, columns=2, pad=pad)
+    assert sheet.dtype == np.float32 and sheet.ndim == 3 and sheet.shape[2] == 3
+    assert sheet.min() >= 0.0 and sheet.max() <= 1.0
+    no_labels = im.contact_sheet(tiles, None, columns=2, pad=pad)
+    assert no_labels.shape == (2 * 16 + 3 * pad, 2 * 20 + 3 * pad, 3)
+    label_h = (sheet.shape[0] - no_labels.shape[0]) // 2
+    assert label_h > 8 and sheet.shape[1] >= no_labels.shape[1]
+    for sh in (sheet, no_labels):
+        for t in tiles:
+            rgb = t if t.ndim == 3 else np.repeat(t[..., None], 3, axis=2)
+            hits = np.argwhere(np.all(sh == rgb[0, 0], axis=2))
+            assert any(
+                np.array_equal(sh[y : y + rgb.shape[0], x : x + rgb.shape[1]], rgb) for y, x in hits
+            ), "tile not found in the sheet"
+    # images are centred in their cells: the 5x5 tile sits in row 1, column 0
+    y, x = pad + (16 + pad) + (16 - 5) // 2, pad + (20 - 5) // 2
+    np.testing.assert_array_equal(no_labels[y : y + 5, x : x + 5], tiles[2])
+    # default columns: ceil(sqrt(n)); labels must match images
+    assert im.contact_sheet([tiles[2]] * 5).shape == (2 * 5 + 3 * 4, 3 * 5 + 4 * 4, 3)
+    with pytest.raises(ValueError, match="labels"):
+        im.contact_sheet(tiles, ["only one"])
+    with pytest.raises(ValueError, match="images"):
+        im.contact_sheet([])
+    with pytest.raises(ValueError, match=r"images\[1\]"):
+        im.contact_sheet([tiles[0], np.zeros((2, 2, 5))])
+
+
+def test_upscale_nearest_and_grid():
+    a = np.arange(6, dtype=np.uint8).reshape(2, 3)
+    u = im.upscale(a, 4)
+    assert u.shape == (8, 12) and u.dtype == np.uint8
+    np.testing.assert_array_equal(u[::4, ::4], a)
+    np.testing.assert_array_equal(u[4:8, 8:12], np.full((4, 4), 5))
+    rgb = np.zeros((2, 2, 3), np.float32)
+    g = im.upscale(rgb, 5, grid=True, grid_colour=(1.0, 0.0, 0.0))
+    assert g.shape == (10, 10, 3) and g.dtype == np.float32
+    line = np.array([1.0, 0.0, 0.0], np.float32)
+    for k in (0, 5, 9):
+        assert np.all(g[k] == line) and np.all(g[:, k] == line)
+    assert np.all(g[1:4, 1:4] == 0.0) and np.all(g[6:9, 6:9] == 0.0)
+    g8 = im.upscale(np.zeros((2, 2, 4), np.uint8), 3, grid=True, grid_colour=1.0)
+    np.testing.assert_array_equal(g8[0, 0], [255, 255, 255, 255])
+    for bad in (0, 2.0, -1):
+        with pytest.raises(ValueError, match="factor"):
+            im.upscale(a, bad)
+    with pytest.raises(ValueError, match="factor >= 3"):
+        im.upscale(a, 2, grid=True)
+    with pytest.raises(ValueError, match="dtype"):
+        im.upscale(np.zeros((2, 2), np.int32), 4, grid=True)
