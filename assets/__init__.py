@@ -1,0 +1,1 @@
+"""Meshes and scene files shipped with softrice (Spot and the Utah teapot; see README.md)."""

@@ -1,0 +1,755 @@
+"""The scene: triangle meshes, a pinhole camera and a directional light (the sun).
+
+A :class:`Scene` is what every stage of the pipeline reads. Meshes are immutable (their arrays
+are read-only), so :meth:`Scene.merged` can concatenate them once into the flat arrays a
+rasterizer wants (positions, re-indexed faces, per-face mesh id, normals) and cache the result.
+
+Conventions (see ``design.md``): geometry in float64 metres, right-handed world with y up,
+counter-clockwise winding seen from outside means outward-facing, the camera looks down its
+view-space -z axis, and ``DirectionalLight.direction`` is the way the light travels (from the
+sun toward the scene).
+
+Scenes come from three places: built in (``softrice.scenes.builtin_scene``), built in code
+(``Scene(meshes=[Mesh(...)], camera=Camera.look_at(...), light=DirectionalLight(...))``), or
+loaded with :func:`load_scene` from a TOML scene file or any mesh file trimesh reads
+(``.obj .ply .stl .off .glb .gltf``). A bare mesh file gets a ground plane under it, a camera
+framing it and the default sun.
+
+TOML scene files
+----------------
+Every table and key except ``[[mesh]]`` is optional::
+
+    name = "spot on a plane"
+
+    [camera]                      # default: a camera framing the bounding box of the meshes
+    eye = [2.9, 1.6, 2.9]         # metres
+    target = [0.0, 0.7, 0.0]
+    up = [0.0, 1.0, 0.0]
+    fov_y = 40.0                  # vertical field of view, degrees
+    near = 0.05
+    far = 20.0
+    aspect = 1.7778               # width / height (renderers usually override it)
+
+    [light]                       # default: direction (-0.4, -1.0, -0.3), white, 1.0
+    direction = [-0.4, -1.0, -0.3]    # the way the light travels; normalised on load
+    color = [1.0, 0.96, 0.9]
+    intensity = 1.0
+
+    [[mesh]]
+    path = "spot.obj"             # relative to this file's folder
+    name = "spot"
+    translate = [0.18, 0.737, -0.05]
+    rotate = [0.0, -75.0, 0.0]    # degrees about x, then y, then z
+    scale = 1.0                   # a number or [sx, sy, sz]
+    albedo = [0.85, 0.6, 0.42]    # linear RGB in [0, 1]
+    smooth = true                 # vertex normals (default for mesh files) or flat faces
+
+    [[mesh]]
+    primitive = "plane"           # a function of softrice.scenes.primitives ...
+    size = 8.0                    # ... with its own parameters as further keys
+    subdivisions = 4
+
+Each ``[[mesh]]`` has exactly one of ``path`` and ``primitive``. Transforms apply in the order
+scale, rotate (x, y, z), translate. ``smooth`` defaults to true for mesh files and to the
+primitive's own shading for primitives (spheres smooth, boxes flat). Unknown keys are errors.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import tomllib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from softrice import transforms
+
+DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
+DEFAULT_LIGHT_DIRECTION = (-0.4, -1.0, -0.3)
+MESH_FORMATS = ("obj", "ply", "stl", "off", "glb", "gltf")
+_UP_FALLBACK = np.array([0.0, 1.0, 0.0])
+
+
+# ---------------------------------------------------------------------------------------------
+# validation helpers
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _array(value: ArrayLike, name: str, dtype: type, shape_text: str) -> np.ndarray:
+    try:
+        return np.array(value, dtype=dtype)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be an array of shape {shape_text}, got {value!r}") from e
+
+
+def _vec3(value: ArrayLike, name: str) -> np.ndarray:
+    a = _array(value, name, np.float64, "(3,)")
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
+    return _readonly(a)
+
+
+def _unit3(value: ArrayLike, name: str) -> np.ndarray:
+    a = np.array(_vec3(value, name))
+    n = float(np.linalg.norm(a))
+    if n == 0.0 or not np.isfinite(n):
+        raise ValueError(f"{name} must be a non-zero vector, got {value!r}")
+    return _readonly(a / n)
+
+
+def _number(value: Any, name: str) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be a number, got {value!r}") from e
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return x
+
+
+def _color(value: ArrayLike, name: str, upper: float | None) -> tuple[float, float, float]:
+    a = _array(value, name, np.float64, "(3,)")
+    hi = math.inf if upper is None else upper
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a < 0.0) or np.any(a > hi):
+        valid = "in [0, 1]" if upper is not None else "finite and >= 0"
+        raise ValueError(f"{name} must be 3 numbers {valid} (linear RGB), got {value!r}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _positions(value: ArrayLike) -> np.ndarray:
+    p = _array(value, "positions", np.float64, "(N, 3)")
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"positions must have shape (N, 3), got shape {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise ValueError("positions must be finite; found NaN or Inf")
+    return _readonly(p)
+
+
+def _faces(value: ArrayLike, n_vertices: int) -> np.ndarray:
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"faces must be an integer array of shape (M, 3), got {value!r}") from e
+    if raw.ndim != 2 or raw.shape[1] != 3:
+        raise ValueError(f"faces must have shape (M, 3) (vertex indices), got shape {raw.shape}")
+    integral = np.issubdtype(raw.dtype, np.integer)
+    if not integral and np.issubdtype(raw.dtype, np.floating):
+        integral = bool(np.all(np.isfinite(raw)) and np.all(raw == np.round(raw)))
+    if not integral or raw.dtype == bool:
+        raise ValueError(f"faces must hold integer vertex indices, got dtype {raw.dtype}")
+    f = raw.astype(np.int64)
+    if f.size and (f.min() < 0 or f.max() >= n_vertices):
+        bad = int(f.min()) if f.min() < 0 else int(f.max())
+        raise ValueError(
+            f"faces must index vertices 0..{n_vertices - 1} (there are {n_vertices} positions), "
+            f"found index {bad}"
+        )
+    return _readonly(f)
+
+
+def _normals(value: ArrayLike, n_vertices: int) -> np.ndarray:
+    n = _array(value, "normals", np.float64, f"({n_vertices}, 3)")
+    if n.shape != (n_vertices, 3):
+        raise ValueError(
+            f"normals must have shape ({n_vertices}, 3), one per position, got {n.shape}"
+        )
+    length = np.linalg.norm(n, axis=1)
+    if not np.all(np.isfinite(length)) or np.any(length < 1e-12):
+        raise ValueError("normals must be finite and non-zero (they are normalised)")
+    return _readonly(n / length[:, None])
+
+
+# ---------------------------------------------------------------------------------------------
+# geometry helpers
+
+
+def _normalize_rows(v: np.ndarray) -> np.ndarray:
+    """Unit rows of ``v``; zero rows become +y (degenerate triangles, unused vertices)."""
+    length = np.linalg.norm(v, axis=1)
+    out = np.empty_like(v)
+    ok = length > 0.0
+    out[ok] = v[ok] / length[ok, None]
+    out[~ok] = _UP_FALLBACK
+    return out
+
+
+def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit geometric normals (M, 3) ``(b - a) x (c - a)``: outward for CCW-from-outside faces.
+
+    Zero-area triangles get +y.
+    """
+    a, b, c = (positions[faces[:, k]] for k in range(3))
+    return _normalize_rows(np.cross(b - a, c - a))
+
+
+def area_weighted_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per-vertex unit normals (N, 3): the area-weighted mean of the adjacent face normals.
+
+    The cross product of two edges is twice the area times the unit normal, so summing the raw
+    cross products weights each face by its area. Vertices no face uses get +y.
+    """
+    a, b, c = (positions[faces[:, k]] for k in range(3))
+    cross = np.cross(b - a, c - a)
+    n = len(positions)
+    acc = np.zeros((n, 3))
+    for k in range(3):
+        idx = faces[:, k]
+        for axis in range(3):
+            acc[:, axis] += np.bincount(idx, weights=cross[:, axis], minlength=n)
+    return _normalize_rows(acc)
+
+
+def transform_matrix(
+    translate: ArrayLike = (0.0, 0.0, 0.0),
+    rotate: ArrayLike = (0.0, 0.0, 0.0),
+    scale: float | ArrayLike = 1.0,
+) -> np.ndarray:
+    """Affine 4x4 ``T @ Rz @ Ry @ Rx @ S``: scale, rotate (degrees about x, y, z), translate."""
+    t = _vec3(translate, "translate")
+    r = np.radians(_vec3(rotate, "rotate"))
+    s_arr = _array(scale, "scale", np.float64, "() or (3,)")
+    if s_arr.shape == ():
+        s_arr = np.full(3, float(s_arr))
+    if s_arr.shape != (3,) or not np.all(np.isfinite(s_arr)) or np.any(s_arr == 0.0):
+        raise ValueError(f"scale must be one or 3 finite non-zero numbers, got {scale!r}")
+    m = np.eye(4)
+    m[:3, :3] = _rotation_z(r[2]) @ _rotation_y(r[1]) @ _rotation_x(r[0]) @ np.diag(s_arr)
+    m[:3, 3] = t
+    return m
+
+
+def _rotation_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rotation_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rotation_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _affine(matrix: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    m = _array(matrix, "matrix", np.float64, "(4, 4)")
+    if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+        raise ValueError(f"matrix must be a finite 4x4 array, got shape {m.shape}")
+    if not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValueError(f"matrix must be affine (last row 0, 0, 0, 1), got last row {m[3]}")
+    linear = m[:3, :3]
+    if abs(np.linalg.det(linear)) < 1e-300:
+        raise ValueError("matrix must be invertible (its 3x3 part is singular)")
+    return linear, m[:3, 3]
+
+
+# ---------------------------------------------------------------------------------------------
+# scene objects
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Mesh:
+    """An indexed triangle mesh with one albedo.
+
+    ``positions`` (N, 3) float64 and ``faces`` (M, 3) int64 are validated copies, read-only.
+    ``normals`` (N, 3) are optional unit vertex normals for smooth shading; ``None`` means flat
+    shading with the face normals. Faces wind counter-clockwise seen from outside.
+    """
+
+    positions: np.ndarray
+    faces: np.ndarray
+    albedo: tuple[float, float, float] = DEFAULT_ALBEDO
+    normals: np.ndarray | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        p = _positions(self.positions)
+        object.__setattr__(self, "positions", p)
+        object.__setattr__(self, "faces", _faces(self.faces, len(p)))
+        object.__setattr__(self, "albedo", _color(self.albedo, "albedo", upper=1.0))
+        if self.normals is not None:
+            object.__setattr__(self, "normals", _normals(self.normals, len(p)))
+        if not isinstance(self.name, str):
+            raise ValueError(f"name must be a string, got {self.name!r}")
+
+    @property
+    def smooth(self) -> bool:
+        """True when the mesh carries vertex normals (smooth shading)."""
+        return self.normals is not None
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.faces)
+
+    def transformed(self, matrix: ArrayLike) -> Mesh:
+        """A new mesh with positions mapped by the affine 4x4 ``matrix``.
+
+        Normals map by the inverse transpose and are renormalised. A mirroring matrix (negative
+        determinant) would turn the mesh inside out, so the winding is reversed to stay outward.
+        """
+        linear, offset = _affine(matrix)
+        positions = self.positions @ linear.T + offset
+        normals = None
+        if self.normals is not None:
+            normals = self.normals @ np.linalg.inv(linear)  # rows: (inv(A).T @ n).T
+        faces = self.faces[:, ::-1] if np.linalg.det(linear) < 0.0 else self.faces
+        return Mesh(positions, faces, self.albedo, normals, self.name)
+
+    def with_smooth_normals(self) -> Mesh:
+        """This mesh with area-weighted vertex normals (smooth shading)."""
+        normals = area_weighted_normals(self.positions, self.faces)
+        return Mesh(self.positions, self.faces, self.albedo, normals, self.name)
+
+    def without_normals(self) -> Mesh:
+        """This mesh without vertex normals (flat shading)."""
+        return Mesh(self.positions, self.faces, self.albedo, None, self.name)
+
+    def __repr__(self) -> str:
+        return (
+            f"Mesh(name={self.name!r}, vertices={len(self.positions)}, "
+            f"triangles={len(self.faces)}, albedo={self.albedo}, smooth={self.smooth})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """A pinhole camera at ``eye`` looking at ``target``; ``fov_y`` is vertical, in degrees.
+
+    ``aspect`` is width / height; renderers use :meth:`projection_for` with their image's.
+    """
+
+    eye: np.ndarray
+    target: np.ndarray
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    fov_y: float = 60.0
+    near: float = 0.1
+    far: float = 100.0
+    aspect: float = 16.0 / 9.0
+
+    def __post_init__(self) -> None:
+        for name in ("eye", "target", "up"):
+            object.__setattr__(self, name, _vec3(getattr(self, name), name))
+        for name in ("fov_y", "near", "far", "aspect"):
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        transforms.look_at(self.eye, self.target, self.up)  # eye != target, up not parallel
+        transforms.perspective(self.fov_y, self.aspect, self.near, self.far)  # ranges
+
+    @classmethod
+    def look_at(
+        cls,
+        eye: ArrayLike,
+        target: ArrayLike,
+        up: ArrayLike = (0.0, 1.0, 0.0),
+        fov_y: float = 60.0,
+        near: float = 0.1,
+        far: float = 100.0,
+        aspect: float = 16.0 / 9.0,
+    ) -> Camera:
+        """A camera at ``eye`` looking at ``target`` (the design's spelling of the constructor)."""
+        return cls(eye, target, up, fov_y, near, far, aspect)
+
+    @property
+    def position(self) -> np.ndarray:
+        """The eye point (3,)."""
+        return self.eye
+
+    @property
+    def forward(self) -> np.ndarray:
+        """Unit viewing direction (3,): view space -z in world coordinates."""
+        d = self.target - self.eye
+        return d / np.linalg.norm(d)
+
+    @property
+    def view(self) -> np.ndarray:
+        """World -> view 4x4 (``transforms.look_at``)."""
+        return transforms.look_at(self.eye, self.target, self.up)
+
+    @property
+    def projection(self) -> np.ndarray:
+        """View -> clip 4x4 OpenGL perspective with ``self.aspect``."""
+        return self.projection_for(self.aspect)
+
+    def projection_for(self, aspect: float) -> np.ndarray:
+        """View -> clip 4x4 OpenGL perspective for an image of width / height ``aspect``."""
+        return transforms.perspective(self.fov_y, _number(aspect, "aspect"), self.near, self.far)
+
+    def view_projection(self, aspect: float | None = None) -> np.ndarray:
+        """World -> clip 4x4 ``projection @ view`` (``aspect`` defaults to ``self.aspect``)."""
+        return self.projection_for(self.aspect if aspect is None else aspect) @ self.view
+
+    def with_aspect(self, aspect: float) -> Camera:
+        """A copy with another aspect ratio."""
+        return Camera(self.eye, self.target, self.up, self.fov_y, self.near, self.far, aspect)
+
+
+@dataclass(frozen=True, eq=False)
+class DirectionalLight:
+    """The sun: parallel light travelling along the unit vector ``direction``.
+
+    ``color`` is linear RGB (>= 0) and ``intensity`` scales it; the irradiance on a surface
+    with unit normal ``n`` is ``color * intensity * max(0, n . to_light)``.
+    """
+
+    direction: np.ndarray
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "direction", _unit3(self.direction, "direction"))
+        object.__setattr__(self, "color", _color(self.color, "color", upper=None))
+        intensity = _number(self.intensity, "intensity")
+        if intensity < 0.0:
+            raise ValueError(f"intensity must be >= 0, got {intensity}")
+        object.__setattr__(self, "intensity", intensity)
+
+    @property
+    def to_light(self) -> np.ndarray:
+        """Unit vector from a surface toward the sun (``-direction``), the L of N.L."""
+        return -self.direction
+
+
+@dataclass(frozen=True, eq=False)
+class MergedGeometry:
+    """All meshes of a scene as one triangle soup (read-only arrays).
+
+    ``faces`` index the concatenated ``positions``; ``face_mesh[i]`` says which mesh face ``i``
+    came from, so ``albedo[face_mesh]`` is the per-face albedo. ``face_normals`` are geometric
+    (from the winding); ``vertex_normals`` are the mesh's own normals, or area-weighted face
+    normals for flat meshes, and ``smooth`` marks the faces whose mesh gave normals.
+    """
+
+    positions: np.ndarray  # (N, 3) float64
+    faces: np.ndarray  # (M, 3) int64
+    face_mesh: np.ndarray  # (M,) int32
+    albedo: np.ndarray  # (K, 3) float32, one row per mesh
+    face_normals: np.ndarray  # (M, 3) float64, unit
+    vertex_normals: np.ndarray  # (N, 3) float64, unit
+    smooth: np.ndarray  # (M,) bool
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.faces)
+
+
+def merge_meshes(meshes: Sequence[Mesh]) -> MergedGeometry:
+    """Concatenate meshes into one :class:`MergedGeometry` (faces re-indexed)."""
+    counts = np.array([len(m.positions) for m in meshes], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    face_counts = [len(m.faces) for m in meshes]
+    positions = np.concatenate([m.positions for m in meshes]).reshape(-1, 3)
+    faces = np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)])
+    faces = faces.reshape(-1, 3).astype(np.int64)
+    vertex_normals = [
+        m.normals if m.normals is not None else area_weighted_normals(m.positions, m.faces)
+        for m in meshes
+    ]
+    fields = {
+        "positions": positions,
+        "faces": faces,
+        "face_mesh": np.repeat(np.arange(len(meshes), dtype=np.int32), face_counts),
+        "albedo": np.array([m.albedo for m in meshes], dtype=np.float32).reshape(-1, 3),
+        "face_normals": face_normals(positions, faces),
+        "vertex_normals": np.concatenate(vertex_normals).reshape(-1, 3),
+        "smooth": np.repeat(np.array([m.smooth for m in meshes], dtype=bool), face_counts),
+    }
+    return MergedGeometry(**{k: _readonly(np.ascontiguousarray(v)) for k, v in fields.items()})
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """Meshes lit by one directional light, seen by one camera.
+
+    Use ``dataclasses.replace(scene, camera=...)`` for a variant; :meth:`merged` is cached.
+    """
+
+    meshes: tuple[Mesh, ...]
+    camera: Camera
+    light: DirectionalLight
+    name: str = ""
+    _merged: MergedGeometry | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        meshes = tuple(self.meshes) if isinstance(self.meshes, Iterable) else None
+        if not meshes or not all(isinstance(m, Mesh) for m in meshes):
+            raise ValueError(f"meshes must be a non-empty sequence of Mesh, got {self.meshes!r}")
+        object.__setattr__(self, "meshes", meshes)
+        if not isinstance(self.camera, Camera):
+            raise ValueError(f"camera must be a Camera, got {type(self.camera).__name__}")
+        if not isinstance(self.light, DirectionalLight):
+            raise ValueError(f"light must be a DirectionalLight, got {type(self.light).__name__}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"name must be a string, got {self.name!r}")
+
+    def merged(self) -> MergedGeometry:
+        """All meshes as one set of arrays (computed once, then cached)."""
+        if self._merged is None:
+            object.__setattr__(self, "_merged", merge_meshes(self.meshes))
+        return self._merged
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounding box (min xyz, max xyz) of all vertices."""
+        p = self.merged().positions
+        if len(p) == 0:
+            raise ValueError("the scene has no vertices, so it has no bounds")
+        return p.min(axis=0), p.max(axis=0)
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(len(m.faces) for m in self.meshes)
+
+    def __repr__(self) -> str:
+        return (
+            f"Scene(name={self.name!r}, meshes={len(self.meshes)}, "
+            f"triangles={self.triangle_count}, camera={self.camera!r}, light={self.light!r})"
+        )
+
+
+def default_light() -> DirectionalLight:
+    """The default sun: inclined, travelling along (-0.4, -1.0, -0.3), white."""
+    return DirectionalLight(direction=DEFAULT_LIGHT_DIRECTION)
+
+
+def framing_camera(
+    bounds_min: ArrayLike,
+    bounds_max: ArrayLike,
+    *,
+    fov_y: float = 40.0,
+    aspect: float = 16.0 / 9.0,
+    view_from: ArrayLike = (0.8, 0.55, 1.4),
+    far_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+) -> Camera:
+    """A camera that sees the whole box ``[bounds_min, bounds_max]`` from the ``view_from`` side.
+
+    The box's bounding sphere fits the narrower field of view. ``far`` reaches the farthest
+    corner of ``far_bounds`` (default: the same box), ``near`` is set in front of the sphere.
+    """
+    lo, hi = _vec3(bounds_min, "bounds_min"), _vec3(bounds_max, "bounds_max")
+    center = (lo + hi) / 2.0
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+    half_y = math.radians(fov_y) / 2.0
+    half = min(half_y, math.atan(math.tan(half_y) * aspect))
+    distance = 1.05 * radius / math.sin(half)
+    eye = center + distance * _unit3(view_from, "view_from")
+    far_lo, far_hi = (lo, hi) if far_bounds is None else map(np.asarray, far_bounds)
+    corners = np.array(
+        [
+            [x, y, z]
+            for x in (far_lo[0], far_hi[0])
+            for y in (far_lo[1], far_hi[1])
+            for z in (far_lo[2], far_hi[2])
+        ]
+    )
+    far = 1.05 * float(np.max(np.linalg.norm(corners - eye, axis=1)))
+    near = max((distance - radius) * 0.25, far * 1e-4)
+    return Camera(eye, center, (0.0, 1.0, 0.0), fov_y, near, far, aspect)
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+
+def read_mesh(
+    path: str | Path,
+    *,
+    albedo: ArrayLike = DEFAULT_ALBEDO,
+    smooth: bool = True,
+    name: str | None = None,
+) -> Mesh:
+    """One :class:`Mesh` from a mesh file trimesh reads (all its parts concatenated).
+
+    Vertices at the same position are merged (texture seams would otherwise split normals)
+    and zero-area triangles dropped; ``smooth`` gives area-weighted vertex normals.
+    """
+    import trimesh
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"mesh file not found: {path}")
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in MESH_FORMATS:
+        raise ValueError(
+            f"unsupported file type {path.suffix!r} for {path}; use .toml or one of "
+            + ", ".join("." + s for s in MESH_FORMATS)
+        )
+    try:
+        loaded = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as e:  # trimesh raises many kinds for corrupt input
+        raise ValueError(f"could not read mesh file {path}: {e}") from e
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise ValueError(f"mesh file {path} contains no triangles (corrupt or not a mesh?)")
+    loaded.merge_vertices(merge_tex=True, merge_norm=True)
+    loaded.update_faces(loaded.nondegenerate_faces())
+    loaded.remove_unreferenced_vertices()
+    if len(loaded.faces) == 0:
+        raise ValueError(f"mesh file {path} contains only degenerate triangles")
+    mesh = Mesh(
+        np.asarray(loaded.vertices, dtype=np.float64),
+        np.asarray(loaded.faces, dtype=np.int64),
+        albedo=albedo,
+        name=path.stem if name is None else name,
+    )
+    return mesh.with_smooth_normals() if smooth else mesh
+
+
+def load_scene(path: str | Path, *, smooth: bool = True, ground: bool = True) -> Scene:
+    """A :class:`Scene` from a TOML scene file (schema in this module's docstring) or a mesh file.
+
+    A bare mesh file gets ``smooth`` shading, a ground plane under it (``ground``), a camera
+    framing it and the default sun. Missing files raise ``FileNotFoundError``; unreadable,
+    corrupt or unsupported files and bad TOML raise ``ValueError``; both name the path.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a folder; pass a .toml scene file or a mesh file")
+    if not path.is_file():
+        raise FileNotFoundError(f"scene file not found: {path}")
+    if path.suffix.lower() == ".toml":
+        return _load_toml(path)
+    mesh = read_mesh(path, smooth=smooth)
+    meshes = [mesh, _ground_under(mesh)] if ground else [mesh]
+    lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+    all_p = np.concatenate([m.positions for m in meshes])
+    camera = framing_camera(lo, hi, far_bounds=(all_p.min(axis=0), all_p.max(axis=0)))
+    return Scene(meshes, camera, default_light(), name=path.stem)
+
+
+def _ground_under(mesh: Mesh) -> Mesh:
+    """A grey plane touching the bottom of ``mesh``, four times its footprint."""
+    from softrice.scenes.primitives import plane
+
+    lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+    size = 4.0 * max(hi[0] - lo[0], hi[2] - lo[2], 1e-3)
+    center = ((lo[0] + hi[0]) / 2.0, lo[1], (lo[2] + hi[2]) / 2.0)
+    ground = plane(size=size, subdivisions=8, albedo=(0.6, 0.6, 0.6), name="ground")
+    return ground.transformed(transform_matrix(translate=center))
+
+
+_TOP_KEYS = ("name", "camera", "light", "mesh")
+_CAMERA_KEYS = ("eye", "target", "up", "fov_y", "near", "far", "aspect")
+_LIGHT_KEYS = ("direction", "color", "intensity")
+_MESH_KEYS = ("path", "primitive", "name", "translate", "rotate", "scale", "albedo", "smooth")
+
+
+def _check_keys(table: dict[str, Any], valid: Iterable[str], where: str, path: Path) -> None:
+    valid = tuple(valid)
+    for key in table:
+        if key not in valid:
+            raise ValueError(
+                f"{path}: unknown key {key!r} in {where}; valid keys: {', '.join(valid)}"
+            )
+
+
+def _table(doc: dict[str, Any], key: str, path: Path) -> dict[str, Any] | None:
+    value = doc.get(key)
+    if value is not None and not isinstance(value, dict):
+        raise ValueError(f"{path}: [{key}] must be a table, got {value!r}")
+    return value
+
+
+def _load_toml(path: Path) -> Scene:
+    try:
+        with path.open("rb") as f:
+            doc = tomllib.load(f)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: not a valid TOML scene file: {e}") from e
+    _check_keys(doc, _TOP_KEYS, "the top level", path)
+    entries = doc.get("mesh")
+    if not isinstance(entries, list) or not entries:
+        raise ValueError(f"{path}: needs at least one [[mesh]] table (with path or primitive)")
+    meshes = [_toml_mesh(entry, i, path) for i, entry in enumerate(entries)]
+    light = default_light()
+    if (table := _table(doc, "light", path)) is not None:
+        _check_keys(table, _LIGHT_KEYS, "[light]", path)
+        light = _with_context(lambda: DirectionalLight(**table), f"{path}: [light]")
+    if (table := _table(doc, "camera", path)) is not None:
+        _check_keys(table, _CAMERA_KEYS, "[camera]", path)
+        camera = _with_context(lambda: Camera(**table), f"{path}: [camera]")
+    else:
+        all_p = np.concatenate([m.positions for m in meshes])
+        camera = framing_camera(all_p.min(axis=0), all_p.max(axis=0))
+    name = doc.get("name", path.stem)
+    if not isinstance(name, str):
+        raise ValueError(f"{path}: name must be a string, got {name!r}")
+    return Scene(meshes, camera, light, name=name)
+
+
+def _with_context(build: Any, where: str) -> Any:
+    try:
+        return build()
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: {e}") from e
+
+
+def _toml_mesh(entry: Any, index: int, path: Path) -> Mesh:
+    where = f"[[mesh]] #{index + 1}"
+    if not isinstance(entry, dict):
+        raise ValueError(f"{path}: {where} must be a table, got {entry!r}")
+    if ("path" in entry) == ("primitive" in entry):
+        raise ValueError(f"{path}: {where} needs exactly one of 'path' and 'primitive'")
+    if "path" in entry:
+        _check_keys(entry, _MESH_KEYS, where, path)
+        mesh = _toml_path_mesh(entry, path, where)
+    else:
+        mesh = _toml_primitive(entry, path, where)
+    smooth = entry.get("smooth", mesh.smooth)
+    if not isinstance(smooth, bool):
+        raise ValueError(f"{path}: {where}: smooth must be true or false, got {smooth!r}")
+    if smooth != mesh.smooth:
+        mesh = mesh.with_smooth_normals() if smooth else mesh.without_normals()
+    matrix = _with_context(
+        lambda: transform_matrix(
+            entry.get("translate", (0.0, 0.0, 0.0)),
+            entry.get("rotate", (0.0, 0.0, 0.0)),
+            entry.get("scale", 1.0),
+        ),
+        f"{path}: {where}",
+    )
+    return mesh.transformed(matrix)
+
+
+def _toml_path_mesh(entry: dict[str, Any], path: Path, where: str) -> Mesh:
+    mesh_path = entry["path"]
+    if not isinstance(mesh_path, str):
+        raise ValueError(f"{path}: {where}: path must be a string, got {mesh_path!r}")
+    full = path.parent / mesh_path
+    if not full.is_file():
+        raise FileNotFoundError(f"mesh file not found: {full} (referenced by {path})")
+    return _with_context(
+        lambda: read_mesh(
+            full,
+            albedo=entry.get("albedo", DEFAULT_ALBEDO),
+            smooth=entry.get("smooth", True) is True,
+            name=entry.get("name", full.stem),
+        ),
+        f"{path}: {where}",
+    )
+
+
+def _toml_primitive(entry: dict[str, Any], path: Path, where: str) -> Mesh:
+    from softrice.scenes.primitives import PRIMITIVES
+
+    kind = entry["primitive"]
+    if kind not in PRIMITIVES:
+        raise ValueError(
+            f"{path}: {where}: unknown primitive {kind!r}; valid: {', '.join(PRIMITIVES)}"
+        )
+    build = PRIMITIVES[kind]
+    params = [p for p in inspect.signature(build).parameters if p not in ("albedo", "name")]
+    _check_keys(entry, _MESH_KEYS + tuple(params), f"{where} (primitive {kind!r})", path)
+    kwargs = {k: v for k, v in entry.items() if k in params}
+    kwargs["albedo"] = entry.get("albedo", DEFAULT_ALBEDO)
+    kwargs["name"] = entry.get("name", kind)
+    return _with_context(lambda: build(**kwargs), f"{path}: {where} (primitive {kind!r})")
