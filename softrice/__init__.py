@@ -3,8 +3,29 @@
 See README.md for a tour and ``lessons/`` for step-through tutorials.
 """
 
-from softrice import transforms
+from softrice import images, transforms
+from softrice.gbuffer import GBuffer, build_gbuffer
+from softrice.pipeline import Frame, render
 from softrice.raster import RasterResult, coverage_count, rasterize
+from softrice.scene import Camera, DirectionalLight, Mesh, Scene, load_scene
+from softrice.scenes import builtin_scene, builtin_scenes
 
-__all__ = ["RasterResult", "coverage_count", "rasterize", "transforms"]
+__all__ = [
+    "Camera",
+    "DirectionalLight",
+    "Frame",
+    "GBuffer",
+    "Mesh",
+    "RasterResult",
+    "Scene",
+    "build_gbuffer",
+    "builtin_scene",
+    "builtin_scenes",
+    "coverage_count",
+    "images",
+    "load_scene",
+    "rasterize",
+    "render",
+    "transforms",
+]
 __version__ = "0.1.0"

@@ -1,0 +1,186 @@
+"""``softrice.render``: a scene in, a :class:`Frame` of every buffer out.
+
+The stages follow the design's pipeline: the camera view is rasterized into a visibility
+buffer (``raster.py``), interpolated into a G-buffer (``gbuffer.py``) and shaded
+(``deferred.py``). Shadow maps (partition, cascades, filters) and obscurance plug into this
+function in later stages of the project; until a technique is chosen, the frame is
+unshadowed (visibility 1) and unobscured (obscurance 0) where there is geometry.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from softrice import images
+from softrice.deferred import shade, to_display
+from softrice.gbuffer import GBuffer, build_gbuffer
+from softrice.raster import RasterResult, rasterize, validate_size
+from softrice.scene import Scene
+from softrice.transforms import to_clip
+
+PARTITIONS = (None,)
+SHADOW_FILTERS = (None,)
+OBSCURANCES = (None,)
+
+
+@dataclass
+class Frame:
+    """One rendered frame: the image and every intermediate buffer (see the design).
+
+    image (H, W, 3) float32 linear colour (NaN where empty); gbuffer; visibility (H, W)
+    float32 light visibility in [0, 1]; obscurance (H, W) float32 in [0, 1] (0 = open);
+    cascade (H, W) int8 cascade index (-1 where empty or without shadow maps);
+    timings: stage name -> seconds; settings: the arguments of ``render``.
+    """
+
+    image: np.ndarray
+    gbuffer: GBuffer
+    visibility: np.ndarray
+    obscurance: np.ndarray
+    cascade: np.ndarray
+    timings: dict[str, float]
+    settings: dict[str, object]
+    raster: RasterResult = field(repr=False)
+
+    def views(self) -> dict[str, np.ndarray]:
+        """Display images (float RGB in [0, 1]) of the image and every buffer, by file stem."""
+        g = self.gbuffer
+        depth = np.where(g.mask, g.depth, np.nan)
+        return {
+            "image": to_display(self.image, background=images.BACKGROUND),
+            "depth": images.depth_to_grey(depth, empty=None),
+            "view_depth": images.depth_to_grey(_log(g.view_depth), empty=None),
+            "normal": images.normals_to_rgb(g.normal),
+            "albedo": images.albedo_to_rgb(g.albedo),
+            "triangle": images.ids_to_rgb(g.triangle),
+            "mesh": images.ids_to_rgb(g.mesh),
+            "visibility": images.colormap(self.visibility, "heat", 0.0, 1.0),
+        }
+
+    def save(self, out_dir: str | Path) -> list[Path]:
+        """Write every view as PNG, a labelled contact sheet and ``frame.json``.
+
+        Each file is written atomically (a temporary file, then a rename), so a failure
+        never leaves a half-written file. Returns the paths written.
+        """
+        out = prepare_output_dir(out_dir)
+        views = self.views()
+        paths = [images.write_png(out / f"{name}.png", view) for name, view in views.items()]
+        sheet = images.contact_sheet(list(views.values()), list(views), columns=4)
+        paths.append(images.write_png(out / "contact_sheet.png", sheet))
+        paths.append(_write_json(out / "frame.json", self.summary()))
+        return paths
+
+    def summary(self) -> dict[str, object]:
+        """Settings, timings and counts, as plain JSON-able values."""
+        return {
+            "settings": self.settings,
+            "timings_s": {k: round(v, 6) for k, v in self.timings.items()},
+            "raster_stats": self.raster.stats,
+            "covered_pixels": int(self.gbuffer.mask.sum()),
+        }
+
+
+def _log(view_depth: np.ndarray) -> np.ndarray:
+    # Depth ranges of 0.05 m to 200 m read better on a log scale.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.log(view_depth)
+
+
+def prepare_output_dir(out_dir: str | Path) -> Path:
+    """Create ``out_dir`` if needed and check that files can be written into it."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"cannot create output folder {str(out)!r}: {e.strerror}") from e
+    if not out.is_dir():
+        raise ValueError(f"output path {str(out)!r} exists and is not a folder")
+    probe = out / ".softrice-write-test"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"output folder {str(out)!r} is not writable: {e.strerror}") from e
+    return out
+
+
+def _write_json(path: Path, data: dict) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=2) + "\n")
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _choice(name: str, value: object, valid: tuple) -> None:
+    if value not in valid:
+        shown = ", ".join(repr(v) for v in valid)
+        raise ValueError(f"{name} must be one of {shown} in this version, got {value!r}")
+
+
+def render(
+    scene: Scene,
+    width: int = 1280,
+    height: int = 720,
+    *,
+    samples: int = 1,
+    partition: str | None = None,
+    cascades: int = 4,
+    shadow_size: int = 1024,
+    shadow_filter: str | None = None,
+    obscurance: str | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+) -> Frame:
+    """Render ``scene`` from its camera into a :class:`Frame`.
+
+    ``samples`` is the camera's MSAA sample count (the G-buffer is taken at sample 0).
+    ``partition``, ``cascades``, ``shadow_size``, ``shadow_filter`` and ``obscurance`` select
+    the shadow and obscurance techniques; this version implements none yet (None only).
+    """
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a softrice.Scene, got {type(scene).__name__}")
+    width, height, samples = validate_size(width, height, samples)
+    _choice("partition", partition, PARTITIONS)
+    _choice("shadow_filter", shadow_filter, SHADOW_FILTERS)
+    _choice("obscurance", obscurance, OBSCURANCES)
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    geometry = scene.merged()
+    camera = scene.camera
+    clip = to_clip(geometry.positions, camera.view_projection(width / height))
+    raster = rasterize(clip, geometry.faces, width, height, samples=samples, threads=threads)
+    timings["raster"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    gbuffer = build_gbuffer(raster, geometry, camera.view, eye=camera.position)
+    timings["gbuffer"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    mask = gbuffer.mask
+    visibility = np.where(mask, 1.0, np.nan).astype(np.float32)
+    obscurance_buf = np.where(mask, 0.0, np.nan).astype(np.float32)
+    cascade = np.full(mask.shape, -1, np.int8)
+    image = shade(gbuffer, scene.light, visibility, obscurance_buf)
+    timings["shading"] = time.perf_counter() - t
+    settings = {
+        "scene": scene.name,
+        "width": width,
+        "height": height,
+        "samples": samples,
+        "partition": partition,
+        "cascades": cascades,
+        "shadow_size": shadow_size,
+        "shadow_filter": shadow_filter,
+        "obscurance": obscurance,
+        "seed": seed,
+    }
+    return Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings, raster)

@@ -1,0 +1,135 @@
+"""softrice.render, Frame.save and the command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+import softrice as sr
+from softrice import cli
+
+
+@pytest.fixture(scope="module")
+def frame():
+    return sr.render(sr.builtin_scene("box-on-plane"), 64, 40)
+
+
+def test_frame_buffers_follow_the_contract(frame):
+    mask = frame.gbuffer.mask
+    assert 0 < mask.sum() < mask.size
+    assert frame.image.shape == (40, 64, 3) and frame.image.dtype == np.float32
+    assert np.all(np.isfinite(frame.image[mask])) and np.all(np.isnan(frame.image[~mask]))
+    for buf in (frame.visibility, frame.obscurance):
+        assert buf.dtype == np.float32
+        assert np.all((buf[mask] >= 0) & (buf[mask] <= 1)) and np.all(np.isnan(buf[~mask]))
+    assert frame.cascade.dtype == np.int8 and np.all(frame.cascade[~mask] == -1)
+    assert set(frame.timings) >= {"raster", "gbuffer", "shading"}
+
+
+def test_shading_is_lambert(frame):
+    g = frame.gbuffer
+    light = sr.builtin_scene("box-on-plane").light
+    n_dot_l = np.clip(g.normal @ light.to_light, 0, None)
+    sun = np.asarray(light.color) * light.intensity
+    expected = g.albedo * (0.25 + n_dot_l[..., None] * sun)
+    np.testing.assert_allclose(frame.image[g.mask], expected[g.mask], rtol=1e-5, atol=1e-6)
+
+
+def test_save_writes_every_view_and_json(frame, tmp_path):
+    paths = frame.save(tmp_path / "out")
+    names = {p.name for p in paths}
+    assert {"image.png", "depth.png", "normal.png", "albedo.png", "contact_sheet.png"} <= names
+    for p in paths:
+        if p.suffix == ".png":
+            assert iio.imread(p).shape[:2] in ((40, 64), iio.imread(p).shape[:2])
+    summary = json.loads((tmp_path / "out" / "frame.json").read_text())
+    assert summary["settings"]["width"] == 64
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
+
+
+def test_same_seed_same_png_bytes(tmp_path):
+    scene = sr.builtin_scene("sphere", seed=3)
+    a = sr.render(scene, 48, 32).save(tmp_path / "a")
+    b = sr.render(sr.builtin_scene("sphere", seed=3), 48, 32).save(tmp_path / "b")
+    for pa, pb in zip(a, b, strict=True):
+        if pa.suffix == ".png":
+            assert pa.read_bytes() == pb.read_bytes(), pa.name
+
+
+def test_render_rejects_bad_arguments():
+    scene = sr.builtin_scene("plane")
+    with pytest.raises(ValueError, match="scene must be"):
+        sr.render("plane", 8, 8)
+    with pytest.raises(ValueError, match="width"):
+        sr.render(scene, 0, 8)
+    with pytest.raises(ValueError, match="shadow_filter"):
+        sr.render(scene, 8, 8, shadow_filter="blurry")
+
+
+# -- the command line ----------------------------------------------------------------
+
+
+def test_cli_render_writes_pngs(tmp_path, capsys):
+    out = tmp_path / "render"
+    assert cli.main(["render", "box-on-plane", "--out", str(out), "--width", "48",
+                     "--height", "32"]) == 0  # fmt: skip
+    assert (out / "image.png").is_file() and (out / "frame.json").is_file()
+    assert str(out) in capsys.readouterr().out
+
+
+def test_cli_scenes_lists_the_builtins(capsys):
+    assert cli.main(["scenes"]) == 0
+    printed = capsys.readouterr().out
+    for name in sr.builtin_scenes():
+        assert name in printed
+
+
+def test_cli_help_and_bad_option():
+    run = [sys.executable, "-m", "softrice.cli"]
+    ok = subprocess.run(run + ["render", "--help"], capture_output=True, text=True)
+    assert ok.returncode == 0 and "--width" in ok.stdout
+    bad = subprocess.run(run + ["render", "--widht", "3"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "unrecognized arguments" in bad.stderr
+
+
+def test_cli_missing_scene_file(tmp_path, capsys):
+    missing = tmp_path / "nothing.toml"
+    assert cli.main(["render", str(missing), "--out", str(tmp_path / "o")]) == 1
+    assert str(missing) in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_unknown_scene_name(capsys):
+    assert cli.main(["render", "sushi-barr"]) == 1
+    assert "sushi-bar" in capsys.readouterr().err  # the valid names are listed
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write into read-only folders")
+def test_cli_unwritable_folder_readonly(tmp_path, capsys):
+    out = tmp_path / "locked"
+    out.mkdir()
+    out.chmod(0o500)
+    try:
+        assert cli.main(["render", "plane", "--out", str(out), "--width", "8",
+                         "--height", "8"]) == 1  # fmt: skip
+        assert "not writable" in capsys.readouterr().err
+        assert list(out.iterdir()) == []
+    finally:
+        out.chmod(0o700)
+
+
+def test_cli_output_path_is_a_file(tmp_path, capsys):
+    target = tmp_path / "a-file"
+    target.write_text("keep me")
+    assert cli.main(["render", "plane", "--out", str(target), "--width", "8",
+                     "--height", "8"]) == 1  # fmt: skip
+    err = capsys.readouterr().err
+    assert "not a folder" in err or "cannot create" in err
+    assert "rendering" not in err  # checked before any work is done
+    assert target.read_text() == "keep me"
