@@ -100,7 +100,8 @@ class RasterResult:
 # --------------------------------------------------------------------------------------
 
 
-def _validate_size(width: object, height: object, samples: object) -> tuple[int, int, int]:
+def validate_size(width: object, height: object, samples: object) -> tuple[int, int, int]:
+    """Checked (width, height, samples) of a render target; ValueError names the problem."""
     for name, value in (("width", width), ("height", height)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer):
             raise ValueError(f"{name} must be an integer number of pixels, got {value!r}")
@@ -410,17 +411,43 @@ def _is_top_left(ax, ay, bx, by):
 
 
 @njit(cache=True, inline="always")
-def _span(e, step, lo, hi):
-    """Columns c in [lo, hi] where the edge value e + step (c - lo) is >= 0."""
-    if step > 0:
-        if e < 0:
-            lo += (-e + step - 1) // step
-    elif step < 0:
-        if e < 0:
-            return lo, lo - 1
-        hi = min(hi, lo + e // -step)
-    elif e < 0:
-        return lo, lo - 1
+def _edge_bounds(e, step, inv_step, n):
+    """Float bounds (lo, hi) on the column offset c in [0, n] with e + step c >= 0,
+    written as selects rather than branches (the sign of step is unpredictable)."""
+    t = -e * inv_step  # where the edge crosses the row, in columns from c0
+    lo = np.ceil(t) if step > 0 else 0.0
+    hi = np.floor(t) if step < 0 else np.float64(n)
+    return (lo, hi) if (step != 0 or e >= 0) else (1.0, 0.0)
+
+
+@njit(cache=True, inline="always")
+def _inside(e0, e1, e2, s0, s1, s2, c):
+    return ((e0 + s0 * c) | (e1 + s1 * c) | (e2 + s2 * c)) >= 0
+
+
+@njit(cache=True, inline="always")
+def _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, n):
+    """The covered column offsets [lo, hi] (within 0..n) of one row of a triangle.
+
+    e_k are the (biased) edge values at offset 0 and s_k their steps per column. The
+    crossings are estimated in floating point, then corrected with exact integer edge
+    tests at both ends, so the span is exact (a row of a triangle is one interval).
+    """
+    lo0, hi0 = _edge_bounds(e0, s0, inv0, n)
+    lo1, hi1 = _edge_bounds(e1, s1, inv1, n)
+    lo2, hi2 = _edge_bounds(e2, s2, inv2, n)
+    lo = np.int64(max(lo0, lo1, lo2, 0.0))
+    hi = np.int64(min(hi0, hi1, hi2, np.float64(n)))
+    if lo > hi:
+        return lo, hi
+    while lo <= hi and not _inside(e0, e1, e2, s0, s1, s2, lo):
+        lo += 1
+    while lo > 0 and _inside(e0, e1, e2, s0, s1, s2, lo - 1):
+        lo -= 1
+    while hi >= lo and not _inside(e0, e1, e2, s0, s1, s2, hi):
+        hi -= 1
+    while hi < n and _inside(e0, e1, e2, s0, s1, s2, hi + 1):
+        hi += 1
     return lo, hi
 
 
@@ -432,16 +459,27 @@ def _raster_tiles(
     """Rasterize every tile's list into `depth`/`sub_id` (or, with count.size > 0, only
     count covering triangles per sample). Tiles own disjoint pixels: no races.
 
-    Per row, the three edge functions give the span of covered columns by one integer
-    division each, so the inner loop only interpolates depth and tests it.
+    Every tile first clears its own pixels (depth 1.0, id -1, count 0): the clear runs in
+    parallel and leaves the tile in the cache. ``sub_id.size == 0`` skips the ids
+    (depth-only rendering). Per row, the three edge functions give the span of covered
+    columns, so the inner loop only interpolates depth and tests it.
     """
     n_samples = ox.size
     counting = count.size > 0
+    want_ids = sub_id.size > 0
     for tile in prange(start.size - 1):
         tx0 = (tile % tiles_x) * TILE
         ty0 = (tile // tiles_x) * TILE
         tx1 = min(tx0 + TILE, width) - 1
         ty1 = min(ty0 + TILE, height) - 1
+        for j in range(n_samples):
+            for row in range(ty0, ty1 + 1):
+                if counting:
+                    count[j, row, tx0 : tx1 + 1] = 0
+                    continue
+                depth[j, row, tx0 : tx1 + 1] = 1.0
+                if want_ids:
+                    sub_id[j, row, tx0 : tx1 + 1] = -1
         for k in range(start[tile], start[tile + 1]):
             s = items[k]
             i0, i1, i2 = _corners(s, faces, clip_v)
@@ -468,37 +506,56 @@ def _raster_tiles(
             c1 = min(bbox[s, 2], tx1)
             r0 = max(bbox[s, 1], ty0)
             r1 = min(bbox[s, 3], ty1)
+            # per-column steps of the edge functions, and their reciprocals for _span
+            s0, s1, s2 = a0 * SUBPIXEL, a1 * SUBPIXEL, a2 * SUBPIXEL
+            inv0 = 1.0 / s0 if s0 != 0 else 0.0
+            inv1 = 1.0 / s1 if s1 != 0 else 0.0
+            inv2 = 1.0 / s2 if s2 != 0 else 0.0
+            narrow = c1 - c0 < NARROW
             for j in range(n_samples):
                 sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
+                sy0 = r0 * SUBPIXEL + HALF_PIXEL + oy[j]  # sample y in row r0
+                # edge values in column c0 of row r0, then stepped down row by row
+                e0_row = a0 * (sx0 - x1) + b0 * (sy0 - y1) + bias0
+                e1_row = a1 * (sx0 - x2) + b1 * (sy0 - y2) + bias1
+                e2_row = a2 * (sx0 - x0) + b2 * (sy0 - y0) + bias2
                 for row in range(r0, r1 + 1):
-                    sy = row * SUBPIXEL + HALF_PIXEL + oy[j]
-                    e0 = a0 * (sx0 - x1) + b0 * (sy - y1) + bias0
-                    e1 = a1 * (sx0 - x2) + b1 * (sy - y2) + bias1
-                    e2 = a2 * (sx0 - x0) + b2 * (sy - y0) + bias2
-                    if c1 - c0 < NARROW:  # a few columns: test each (no divisions)
+                    sy = sy0 + (row - r0) * SUBPIXEL
+                    e0, e1, e2 = e0_row, e1_row, e2_row
+                    e0_row += b0 * SUBPIXEL
+                    e1_row += b1 * SUBPIXEL
+                    e2_row += b2 * SUBPIXEL
+                    if narrow:  # a few columns: test each one
                         lo, hi = c1 + 1, c0 - 1
                         for col in range(c0, c1 + 1):
                             if (e0 | e1 | e2) >= 0:
                                 lo, hi = min(lo, col), col
-                            e0 += a0 * SUBPIXEL
-                            e1 += a1 * SUBPIXEL
-                            e2 += a2 * SUBPIXEL
+                            e0 += s0
+                            e1 += s1
+                            e2 += s2
                     else:
-                        lo0, hi0 = _span(e0, a0 * SUBPIXEL, c0, c1)
-                        lo1, hi1 = _span(e1, a1 * SUBPIXEL, c0, c1)
-                        lo2, hi2 = _span(e2, a2 * SUBPIXEL, c0, c1)
-                        lo, hi = max(lo0, lo1, lo2), min(hi0, hi1, hi2)
+                        lo, hi = _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, c1 - c0)
+                        lo, hi = c0 + lo, c0 + hi
                     if counting:
                         for col in range(lo, hi + 1):
                             count[j, row, col] += 1
                         continue
                     z_row = z0 + dzdy * (sy - y0)
-                    for col in range(lo, hi + 1):
-                        dx = col * SUBPIXEL + HALF_PIXEL + ox[j] - x0
-                        z = np.float32(min(max(z_row + dzdx * dx, 0.0), 1.0))
-                        if z < depth[j, row, col]:
-                            depth[j, row, col] = z
-                            sub_id[j, row, col] = s
+                    # sample x minus x0 at column lo (exact in float64: below 2**53)
+                    dx = np.float64(lo * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
+                    depth_span = depth[j, row, lo : hi + 1]
+                    if not want_ids:
+                        for i in range(hi + 1 - lo):  # from 0: Numba vectorizes this loop
+                            z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+                            depth_span[i] = min(z, depth_span[i])
+                        continue
+                    id_span = sub_id[j, row, lo : hi + 1]
+                    for i in range(hi + 1 - lo):
+                        z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+                        # branch-free depth test (the tile owns these pixels: no race)
+                        nearer = z < depth_span[i]
+                        id_span[i] = s if nearer else id_span[i]
+                        depth_span[i] = z if nearer else depth_span[i]
 
 
 # --------------------------------------------------------------------------------------
@@ -663,6 +720,7 @@ def rasterize(
     cull: str = "none",
     bary: bool = True,
     threads: int | None = None,
+    ids: bool = True,
 ) -> RasterResult:
     """Rasterize triangles given in clip space into a visibility buffer.
 
@@ -670,9 +728,13 @@ def rasterize(
     vertex indices, the target size in pixels, ``samples`` in {1, 2, 4, 8} (MSAA with the
     Direct3D standard positions), ``cull`` "none" | "back" | "front" (front faces are
     counter-clockwise in NDC), ``bary=False`` for depth-only work (no barycentrics),
-    ``threads`` to run on fewer Numba threads (the output is identical for any count).
+    ``threads`` to run on fewer Numba threads (the output is identical for any count),
+    ``ids=False`` (with ``bary=False``) for a depth buffer alone, as shadow maps need:
+    ``triangle`` is then None.
     """
-    width, height, samples = _validate_size(width, height, samples)
+    if bary and not ids:
+        raise ValueError("bary=True needs the triangle ids: pass ids=True or bary=False")
+    width, height, samples = validate_size(width, height, samples)
     _validate_cull(cull)
     clip, faces = _validate_geometry(clip, faces)
     timings: dict[str, float] = {}
@@ -680,11 +742,12 @@ def rasterize(
         t0 = time.perf_counter()
         st = _prepare(clip, faces, width, height, samples, cull)
         t1 = time.perf_counter()
-        depth = np.ones((samples, height, width), np.float32)
-        sub_id = np.full((samples, height, width), -1, np.int32)
+        # every tile clears its own pixels, in parallel
+        depth = np.empty((samples, height, width), np.float32)
+        sub_id = np.empty((samples, height, width) if ids else (0, 0, 0), np.int32)
         _run_tiles(st, width, height, depth, sub_id, np.zeros((0, 0, 0), np.int32))
         t2 = time.perf_counter()
-        if len(st.clip_v) == 0 and not bary:
+        if not ids or (len(st.clip_v) == 0 and not bary):
             triangle = sub_id  # without clipping, drawn ids are the input face ids
             bary_buf = None
         else:
@@ -694,8 +757,10 @@ def rasterize(
                      st.ox[0], st.oy[0], triangle, bary_buf)  # fmt: skip
         t3 = time.perf_counter()
     timings.update(setup=t1 - t0, raster=t2 - t1, resolve=t3 - t2)
+    triangle = triangle if ids else None
     if samples == 1:
-        depth, triangle = depth[0], triangle[0]
+        depth = depth[0]
+        triangle = None if triangle is None else triangle[0]
     return RasterResult(depth, triangle, bary_buf if bary else None, samples, timings, st.stats)
 
 
@@ -713,7 +778,7 @@ def coverage_count(
     The same coverage test as :func:`rasterize`, without the depth test: a watertight mesh
     covers every inner sample exactly once. Lesson 01 and the watertightness tests use it.
     """
-    width, height, samples = _validate_size(width, height, samples)
+    width, height, samples = validate_size(width, height, samples)
     _validate_cull(cull)
     clip, faces = _validate_geometry(clip, faces)
     with _Threads(threads):

@@ -448,3 +448,15 @@ def test_empty_input_gives_an_empty_buffer():
 
 def test_public_name():
     assert sr.rasterize is rasterize
+
+
+def test_depth_only_matches_the_full_visibility_buffer():
+    rng = np.random.default_rng(4)
+    clip, faces = _sphere_clip(3, (0.2, 0.5, 2.8), 90, 70, rng)
+    for samples in (1, 4):
+        full = rasterize(clip, faces, 90, 70, samples=samples)
+        depth_only = rasterize(clip, faces, 90, 70, samples=samples, bary=False, ids=False)
+        assert depth_only.triangle is None and depth_only.bary is None
+        assert depth_only.depth.tobytes() == full.depth.tobytes()
+    with pytest.raises(ValueError, match="ids"):
+        rasterize(clip, faces, 8, 8, ids=False)
