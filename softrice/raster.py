@@ -438,8 +438,7 @@ def _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, n):
     lo2, hi2 = _edge_bounds(e2, s2, inv2, n)
     lo = np.int64(max(lo0, lo1, lo2, 0.0))
     hi = np.int64(min(hi0, hi1, hi2, np.float64(n)))
-    if lo > hi:
-        return lo, hi
+    # each estimate is within one column of the exact bound, also when lo > hi
     while lo <= hi and not _inside(e0, e1, e2, s0, s1, s2, lo):
         lo += 1
     while lo > 0 and _inside(e0, e1, e2, s0, s1, s2, lo - 1):

@@ -53,10 +53,14 @@ def covers(tri, p) -> bool:
 def reference_coverage(window_xy, width: int, height: int, samples: int = 1):
     """Covered (sample, row, col) triples of one triangle given in window coordinates."""
     tri = [(snap(x), snap(y)) for x, y in window_xy]
+    # only pixels near the triangle can be covered (samples are within half a pixel)
+    xs, ys = [v[0] for v in tri], [v[1] for v in tri]
+    cols = range(max(0, floor(min(xs)) - 1), min(width, floor(max(xs)) + 2))
+    rows = range(max(0, floor(min(ys)) - 1), min(height, floor(max(ys)) + 2))
     out = set()
     for j, (ox, oy) in enumerate(SAMPLE_POSITIONS_16[samples]):
-        for row in range(height):
-            for col in range(width):
+        for row in rows:
+            for col in cols:
                 p = (
                     Fraction(2 * col + 1, 2) + Fraction(ox, 16),
                     Fraction(2 * row + 1, 2) + Fraction(oy, 16),

@@ -460,3 +460,16 @@ def test_depth_only_matches_the_full_visibility_buffer():
         assert depth_only.depth.tobytes() == full.depth.tobytes()
     with pytest.raises(ValueError, match="ids"):
         rasterize(clip, faces, 8, 8, ids=False)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(-8, 88), st.integers(-8, 88)), min_size=3, max_size=3),
+    st.sampled_from([1, 4]),
+)
+def test_wide_triangles_match_exact_reference(points, samples):
+    # half-pixel lattice in a 40x40 target: edges often cross rows exactly at samples,
+    # which is where the float estimate of a row's span must be corrected exactly
+    xy = np.array(points, dtype=np.float64) / 2.0
+    count = coverage_count(window_to_clip(xy, 40, 40), np.array([[0, 1, 2]]), 40, 40, samples)
+    assert covered_set(count) == reference_coverage(xy, 40, 40, samples)
