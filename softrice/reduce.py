@@ -1,0 +1,293 @@
+"""Reductions over the camera's samples: min/max and mean pyramids, per-partition bounds.
+
+Sample Distribution Shadow Maps (Lauritzen, Salvi and Lefohn, "Sample Distribution Shadow
+Maps", I3D 2011; seed talk 2.5-2.7) fit the shadow cascades to the samples the camera really
+sees, found by two parallel reductions over the G-buffer:
+
+1. **Depth bounds.** A min/max reduction of the view-depth buffer gives the tight range
+   ``[z_min, z_max]`` of the visible samples, which replaces the camera's near and far
+   planes before the depth range is split into partitions (``splits.py``). A GPU does it as a
+   compute-shader pyramid: each level takes the min and the max of ``factor x factor`` blocks
+   of the level below, until one texel is left. ``minmax_pyramid`` keeps every level, so a
+   lesson can show them one after another (the talk's "Reduction 1-4").
+2. **Partition bounds.** Once every sample has a partition, the light-space AABB of each
+   partition's samples gives a shadow-map frustum that is tight around the geometry (the
+   paper's "tight partition frusta"). ``partition_bounds`` computes it as a reduction: each
+   tile of the screen reduces its samples to one partial AABB per partition, in parallel, and
+   the partial AABBs are then combined in tile order.
+
+Empty pixels (no geometry; NaN in the G-buffer) take part in no reduction. A block or a
+partition without a sample is empty: NaN in the result. Minimum and maximum select one of the
+inputs, so the bounds are exact (bit-equal to ``np.nanmin`` / ``np.nanmax``); the tile grid
+and the combination order do not depend on the number of threads, so neither do the results.
+
+``mean_pyramid`` is the third pyramid of the design: texel ``(i, j)`` of level ``k`` is the
+mean of the valid level-0 texels in its ``factor**k`` footprint (what area sampling in
+``obscurance/`` reads from depth mipmaps).
+
+Lesson 06 (``lessons/06_sdsm_reduction.py``) shows the levels with ``images.depth_to_grey``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["MinMaxLevel", "depth_bounds", "mean_pyramid", "minmax_pyramid", "partition_bounds"]
+
+_FLOATS = (np.float32, np.float64)
+
+
+@dataclass(frozen=True)
+class MinMaxLevel:
+    """One level of a min/max pyramid: (h, w) arrays, NaN where the block has no sample.
+
+    ``min[i, j]`` and ``max[i, j]`` are the smallest and largest valid level-0 values in the
+    footprint of texel ``(i, j)``: rows ``i f**k ... (i + 1) f**k - 1`` and the same for the
+    columns, clipped to the image (``f`` the factor, ``k`` the level).
+    """
+
+    min: np.ndarray
+    max: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.min.shape
+
+
+# --- input checks ----------------------------------------------------------------------------
+
+
+def _check_float(a: np.ndarray, name: str) -> None:
+    if a.dtype not in _FLOATS:
+        raise ValueError(
+            f"{name} must be float32 or float64, got {a.dtype}; convert with "
+            f"{name}.astype(np.float32)"
+        )
+
+
+def _level0(values, mask, name: str = "values") -> np.ndarray:
+    """A contiguous copy of ``values`` (2-D float) with NaN where ``mask`` is False."""
+    a = np.asarray(values)
+    if a.ndim != 2 or a.size == 0:
+        raise ValueError(f"{name} must be a non-empty 2-D (H, W) array, got shape {a.shape}")
+    _check_float(a, name)
+    a = np.array(a, order="C", copy=True)
+    if mask is not None:
+        m = np.asarray(mask)
+        if m.dtype != np.bool_ or m.shape != a.shape:
+            raise ValueError(
+                f"mask must be a bool array of shape {a.shape} (True = sample), "
+                f"got {m.dtype} {m.shape}"
+            )
+        a[~m] = np.nan
+    return a
+
+
+def _check_factor(factor) -> int:
+    if isinstance(factor, bool) or not isinstance(factor, int | np.integer) or factor < 2:
+        raise ValueError(f"factor must be an int >= 2 (texels per block side), got {factor!r}")
+    return int(factor)
+
+
+def _reduced(n: int, factor: int) -> int:
+    """Texels of the next level: the last, partial block is reduced too."""
+    return -(-n // factor)
+
+
+# --- min/max pyramid -------------------------------------------------------------------------
+
+
+@njit(cache=True, parallel=True)
+def _minmax_level(src_min, src_max, factor, dst_min, dst_max):
+    height, width = src_min.shape
+    for i in prange(dst_min.shape[0]):
+        r0, r1 = i * factor, min((i + 1) * factor, height)
+        for j in range(dst_min.shape[1]):
+            c0, c1 = j * factor, min((j + 1) * factor, width)
+            lo, hi, found = np.inf, -np.inf, False
+            for r in range(r0, r1):
+                for c in range(c0, c1):
+                    a = src_min[r, c]
+                    if np.isnan(a):  # empty: then src_max is NaN too
+                        continue
+                    found = True
+                    lo = min(lo, a)
+                    hi = max(hi, src_max[r, c])
+            dst_min[i, j] = lo if found else np.nan
+            dst_max[i, j] = hi if found else np.nan
+
+
+def minmax_pyramid(values, factor: int = 2, *, mask=None) -> list[MinMaxLevel]:
+    """Min/max pyramid of a 2-D buffer, every level kept, empty texels ignored.
+
+    ``values``: (H, W) float32 or float64, NaN where empty (for example
+    ``GBuffer.view_depth``); ``mask``: optional (H, W) bool, False marks more empty pixels.
+    Level 0 is a copy of the input (min and max equal); level ``k + 1`` holds the min and the
+    max of the ``factor x factor`` blocks of level ``k`` (sizes rounded up, so odd sizes lose
+    nothing), down to 1 x 1. A block without a valid texel is NaN. For factor 2 there are
+    ``ceil(log2(max(H, W))) + 1`` levels. The dtype is kept.
+    """
+    factor = _check_factor(factor)
+    a = _level0(values, mask)
+    levels = [MinMaxLevel(a, a.copy())]
+    while levels[-1].shape != (1, 1):
+        below = levels[-1]
+        h, w = below.shape
+        shape = (_reduced(h, factor), _reduced(w, factor))
+        lo, hi = np.empty(shape, a.dtype), np.empty(shape, a.dtype)
+        _minmax_level(below.min, below.max, factor, lo, hi)
+        levels.append(MinMaxLevel(lo, hi))
+    return levels
+
+
+def depth_bounds(view_depth, *, mask=None) -> tuple[float, float]:
+    """``(z_min, z_max)`` of the visible samples: the top of the min/max pyramid.
+
+    ``view_depth``: (H, W) float, NaN where empty (``GBuffer.view_depth``). When no pixel
+    holds a sample the result is ``(nan, nan)``; the caller chooses a fallback (for example
+    the camera's near and far planes), test with ``math.isnan(z_min)``.
+    """
+    top = minmax_pyramid(view_depth, mask=mask)[-1]
+    return float(top.min[0, 0]), float(top.max[0, 0])
+
+
+# --- mean pyramid ----------------------------------------------------------------------------
+
+
+@njit(cache=True, parallel=True)
+def _sum_level(src_sum, src_count, factor, dst_sum, dst_count):
+    height, width = src_sum.shape
+    for i in prange(dst_sum.shape[0]):
+        r0, r1 = i * factor, min((i + 1) * factor, height)
+        for j in range(dst_sum.shape[1]):
+            c0, c1 = j * factor, min((j + 1) * factor, width)
+            s, n = 0.0, 0
+            for r in range(r0, r1):
+                for c in range(c0, c1):
+                    s += src_sum[r, c]
+                    n += src_count[r, c]
+            dst_sum[i, j] = s
+            dst_count[i, j] = n
+
+
+def mean_pyramid(values, factor: int = 2, *, mask=None) -> list[np.ndarray]:
+    """Mean pyramid of a 2-D buffer, every level kept, empty texels ignored.
+
+    Same input, sizes and levels as ``minmax_pyramid``. Texel ``(i, j)`` of level ``k`` is
+    the mean of the valid level-0 texels in its footprint (sums and counts are reduced in
+    float64, so holes and partial border blocks do not bias it), NaN when there is none.
+    """
+    factor = _check_factor(factor)
+    a = _level0(values, mask)
+    valid = ~np.isnan(a)
+    total, count = np.where(valid, a, 0.0).astype(np.float64), valid.astype(np.int64)
+    levels = [a]
+    while levels[-1].shape != (1, 1):
+        h, w = total.shape
+        shape = (_reduced(h, factor), _reduced(w, factor))
+        next_total, next_count = np.empty(shape, np.float64), np.empty(shape, np.int64)
+        _sum_level(total, count, factor, next_total, next_count)
+        total, count = next_total, next_count
+        with np.errstate(invalid="ignore", divide="ignore"):
+            levels.append(np.where(count > 0, total / count, np.nan).astype(a.dtype))
+    return levels
+
+
+# --- per-partition light-space bounds --------------------------------------------------------
+
+
+@njit(cache=True, parallel=True)
+def _tile_bounds(points, partition, tile, lo, hi, count):
+    """Partial AABBs: lo, hi (T, P, 3) and count (T, P) for the T tiles, one tile per task."""
+    height, width = partition.shape
+    tiles_x = (width + tile - 1) // tile
+    for t in prange(lo.shape[0]):
+        r0, c0 = (t // tiles_x) * tile, (t % tiles_x) * tile
+        lo[t] = np.inf
+        hi[t] = -np.inf
+        count[t] = 0
+        for r in range(r0, min(r0 + tile, height)):
+            for c in range(c0, min(c0 + tile, width)):
+                k = partition[r, c]
+                if k < 0:
+                    continue
+                p = points[r, c]
+                if np.isnan(p[0]) or np.isnan(p[1]) or np.isnan(p[2]):
+                    continue
+                count[t, k] += 1
+                for a in range(3):
+                    lo[t, k, a] = min(lo[t, k, a], p[a])
+                    hi[t, k, a] = max(hi[t, k, a], p[a])
+
+
+@njit(cache=True)
+def _combine_tiles(tile_lo, tile_hi, tile_count, lo, hi, count):
+    """Combine the partial AABBs in tile order (a fixed order: deterministic)."""
+    for k in range(lo.shape[0]):
+        count[k] = 0
+        lo[k] = np.inf
+        hi[k] = -np.inf
+        for t in range(tile_lo.shape[0]):
+            if tile_count[t, k] == 0:
+                continue
+            count[k] += tile_count[t, k]
+            for a in range(3):
+                lo[k, a] = min(lo[k, a], tile_lo[t, k, a])
+                hi[k, a] = max(hi[k, a], tile_hi[t, k, a])
+        if count[k] == 0:
+            lo[k] = np.nan
+            hi[k] = np.nan
+
+
+def _check_partition(partition, shape: tuple[int, int], n_partitions) -> np.ndarray:
+    if isinstance(n_partitions, bool) or not isinstance(n_partitions, int | np.integer):
+        raise ValueError(f"n_partitions must be an int >= 1, got {n_partitions!r}")
+    if n_partitions < 1:
+        raise ValueError(f"n_partitions must be an int >= 1, got {n_partitions}")
+    k = np.ascontiguousarray(partition)
+    if k.shape != shape or not np.issubdtype(k.dtype, np.integer):
+        raise ValueError(
+            f"partition must be an integer (H, W) = {shape} array (-1 = no sample), "
+            f"got {k.dtype} {k.shape}"
+        )
+    if k.min() < -1 or k.max() >= n_partitions:
+        raise ValueError(
+            f"partition values must lie in -1 .. {n_partitions - 1} (n_partitions - 1), "
+            f"got {k.min()} .. {k.max()}"
+        )
+    return k
+
+
+def partition_bounds(
+    points_light, partition, n_partitions: int, *, tile: int = 64
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Light-space AABB of each partition's samples, by a tiled reduction.
+
+    ``points_light``: (H, W, 3) float32 or float64 sample positions in light space, NaN where
+    empty; ``partition``: (H, W) integer (int8 in the pipeline), the partition of each sample,
+    -1 for none; ``n_partitions``: P. Pixels with partition -1 or a NaN coordinate are skipped.
+    Returns ``lo`` and ``hi`` (P, 3) in the dtype of the points, the exact min and max of the
+    samples of each partition, and ``count`` (P,) int64, the number of samples. A partition
+    without samples has NaN bounds and count 0. ``tile``: side of the square screen tiles
+    reduced in parallel (changes the speed, not the result).
+    """
+    p = np.ascontiguousarray(points_light)
+    if p.ndim != 3 or p.shape[2] != 3 or p.size == 0:
+        raise ValueError(f"points_light must be a non-empty (H, W, 3) array, got {p.shape}")
+    _check_float(p, "points_light")
+    k = _check_partition(partition, p.shape[:2], n_partitions)
+    if isinstance(tile, bool) or not isinstance(tile, int | np.integer) or tile < 1:
+        raise ValueError(f"tile must be an int >= 1 (pixels per tile side), got {tile!r}")
+    height, width = k.shape
+    n_tiles = _reduced(height, tile) * _reduced(width, tile)
+    tile_lo = np.empty((n_tiles, n_partitions, 3), p.dtype)
+    tile_hi = np.empty_like(tile_lo)
+    tile_count = np.empty((n_tiles, n_partitions), np.int64)
+    _tile_bounds(p, k, int(tile), tile_lo, tile_hi, tile_count)
+    lo, hi = np.empty((n_partitions, 3), p.dtype), np.empty((n_partitions, 3), p.dtype)
+    count = np.empty(n_partitions, np.int64)
+    _combine_tiles(tile_lo, tile_hi, tile_count, lo, hi, count)
+    return lo, hi, count
