@@ -1,0 +1,289 @@
+"""Split distances: how to cut the camera's depth range into shadow cascades.
+
+A cascaded shadow map gives each of ``m`` depth intervals ``[C_i, C_{i+1}]`` of the camera
+frustum its own shadow map (seed slide 2.3). Every function here returns the ``m + 1`` view
+depths ``C_0 < C_1 < ... < C_m`` (positive distances along the camera's forward axis, float64).
+
+PSSM (Zhang, Sun, Xu and Lau, "Parallel-split shadow maps for large-scale virtual
+environments", VRCIA 2006), over the camera's ``[n, f] = [near, far]``:
+
+- uniform:   ``C_i = n + (f - n) i / m``   (too coarse near the eye)
+- log:       ``C_i = n (f / n)^(i / m)``   (equal perspective aliasing per cascade; too fine near)
+- practical: ``C_i = lam * log_i + (1 - lam) * uniform_i``, ``lam`` in [0, 1]
+
+SDSM (Lauritzen, Salvi and Lefohn, "Sample distribution shadow maps", I3D 2011; seed 2.4-2.5)
+first reduces the depth buffer to the range the visible samples really occupy,
+``[z_min, z_max]``, then partitions that:
+
+- :func:`sdsm_log_splits`: ``C_i = z_min (z_max / z_min)^(i / m)``
+- :func:`sdsm_adaptive_splits`: from a histogram of the sample depths, in log depth, so that
+  empty depth ranges get no cascade (the paper's and Intel's "adaptive" schemes; softrice's
+  reading is documented on the function).
+
+:func:`partition_index` assigns every pixel its cascade. The cascade lessons (written later)
+plot the schemes side by side.
+
+Numerics: the log terms are computed as ``exp(log n + (log f - log n) i / m)``, so
+``f / n`` never overflows and ``near = 1e-4, far = 1e7`` stays finite. The endpoints are set
+exactly (``C_0 == near``, ``C_m == far``) and a final pass nudges any interior value that
+rounding left equal to its neighbour by one float (``numpy.nextafter``), so the result is
+strictly increasing whenever ``(near, far)`` holds enough floats; otherwise ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from numbers import Integral, Real
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+MAX_CASCADES = 16
+MAX_BINS = 1 << 20
+BALANCES = ("depth", "samples")
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+
+
+def _real(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real | np.floating | np.integer):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
+def _depth_range(lo: object, hi: object, lo_name: str, hi_name: str) -> tuple[float, float]:
+    a, b = _real(lo, lo_name), _real(hi, hi_name)
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"{lo_name} must be a finite distance > 0, got {lo!r}")
+    if not (math.isfinite(b) and b > a):
+        raise ValueError(
+            f"{hi_name} must be finite and > {lo_name}, got {hi_name}={hi!r}, {lo_name}={lo!r}"
+        )
+    return a, b
+
+
+def _cascade_count(m: object) -> int:
+    if isinstance(m, bool) or not isinstance(m, Integral | np.integer):
+        raise ValueError(f"m (the number of cascades) must be an integer, got {m!r}")
+    if not 1 <= int(m) <= MAX_CASCADES:
+        raise ValueError(f"m (the number of cascades) must be in 1..{MAX_CASCADES}, got {m}")
+    return int(m)
+
+
+def _blend(lam: object) -> float:
+    x = _real(lam, "lam")
+    if not 0.0 <= x <= 1.0:  # also rejects NaN
+        raise ValueError(f"lam (the PSSM log/uniform blend) must be in [0, 1], got {lam!r}")
+    return x
+
+
+def _strictly_increasing(c: np.ndarray, lo_name: str, hi_name: str) -> np.ndarray:
+    """``c`` with exact endpoints and interior values nudged apart by single floats."""
+    c = c.copy()
+    for i in range(1, len(c) - 1):
+        c[i] = max(c[i], np.nextafter(c[i - 1], np.inf))
+    for i in range(len(c) - 2, 0, -1):
+        c[i] = min(c[i], np.nextafter(c[i + 1], -np.inf))
+    if not np.all(np.diff(c) > 0.0):
+        raise ValueError(
+            f"{hi_name} - {lo_name} is too small to hold {len(c) - 1} cascades as distinct "
+            f"float64 values ({lo_name}={float(c[0])!r}, {hi_name}={float(c[-1])!r}); "
+            "widen the range"
+        )
+    return c
+
+
+# ---------------------------------------------------------------------------------------------
+# PSSM
+
+
+def _fractions(m: int) -> np.ndarray:
+    return np.arange(m + 1, dtype=np.float64) / m
+
+
+def _uniform(n: float, f: float, m: int) -> np.ndarray:
+    c = n + (f - n) * _fractions(m)
+    c[0], c[-1] = n, f
+    return c
+
+
+def _log(n: float, f: float, m: int) -> np.ndarray:
+    log_n = math.log(n)
+    c = np.exp(log_n + (math.log(f) - log_n) * _fractions(m))
+    c[0], c[-1] = n, f
+    return c
+
+
+def uniform_splits(near: float, far: float, m: int) -> np.ndarray:
+    """Uniform splits ``C_i = n + (f - n) i / m``: ``m + 1`` float64 depths from near to far."""
+    n, f = _depth_range(near, far, "near", "far")
+    return _strictly_increasing(_uniform(n, f, _cascade_count(m)), "near", "far")
+
+
+def log_splits(near: float, far: float, m: int) -> np.ndarray:
+    """Logarithmic splits ``C_i = n (f / n)^(i / m)``: ``m + 1`` float64 depths."""
+    n, f = _depth_range(near, far, "near", "far")
+    return _strictly_increasing(_log(n, f, _cascade_count(m)), "near", "far")
+
+
+def practical_splits(near: float, far: float, m: int, lam: float = 0.5) -> np.ndarray:
+    """Zhang et al.'s practical splits ``C_i = lam n (f/n)^(i/m) + (1 - lam)(n + (f - n) i/m)``.
+
+    ``lam = 0`` gives exactly :func:`uniform_splits`, ``lam = 1`` exactly :func:`log_splits`.
+    """
+    n, f = _depth_range(near, far, "near", "far")
+    m, lam = _cascade_count(m), _blend(lam)
+    c = lam * _log(n, f, m) + (1.0 - lam) * _uniform(n, f, m)
+    c[0], c[-1] = n, f
+    return _strictly_increasing(c, "near", "far")
+
+
+# ---------------------------------------------------------------------------------------------
+# SDSM
+
+
+def sdsm_log_splits(z_min: float, z_max: float, m: int) -> np.ndarray:
+    """SDSM log splits over the reduced range: ``C_i = z_min (z_max / z_min)^(i / m)``."""
+    a, b = _depth_range(z_min, z_max, "z_min", "z_max")
+    return _strictly_increasing(_log(a, b, _cascade_count(m)), "z_min", "z_max")
+
+
+@dataclass(frozen=True, eq=False)
+class AdaptiveSplits:
+    """The result of :func:`sdsm_adaptive_splits`: ``k <= m`` cascades, none of them empty.
+
+    ``splits`` (k + 1,) float64 strictly increasing view depths; ``counts`` (k,) int64, the
+    number of samples :func:`partition_index` puts in each cascade (all > 0).
+    """
+
+    splits: np.ndarray
+    counts: np.ndarray
+
+    @property
+    def cascades(self) -> int:
+        """The number of cascades ``k`` (may be fewer than the ``m`` asked for)."""
+        return len(self.counts)
+
+
+def _valid_samples(sample_depths: ArrayLike) -> np.ndarray:
+    try:
+        z = np.asarray(sample_depths, dtype=np.float64).ravel()
+    except (TypeError, ValueError) as e:
+        raise ValueError(
+            f"sample_depths must be an array of view depths, got {sample_depths!r}"
+        ) from e
+    z = z[np.isfinite(z) & (z > 0.0)]
+    if z.size == 0:
+        raise ValueError("sample_depths has no finite, positive depths (is the frame empty?)")
+    return z
+
+
+def _bin_count(bins: object) -> int:
+    if isinstance(bins, bool) or not isinstance(bins, Integral | np.integer):
+        raise ValueError(f"bins must be an integer, got {bins!r}")
+    if not 1 <= int(bins) <= MAX_BINS:
+        raise ValueError(f"bins must be in 1..{MAX_BINS}, got {bins}")
+    return int(bins)
+
+
+def _log_depth_bins(z: np.ndarray, bins: int) -> np.ndarray:
+    """Histogram bin of each sample: ``bins`` equal steps of log depth over [z_min, z_max]."""
+    log_z = np.log(z)
+    a, b = float(log_z.min()), float(log_z.max())
+    if not b > a:  # distinct depths whose logs round together (z ~ 1e300): one bin
+        return np.zeros(z.size, dtype=np.int64)
+    idx = np.floor((log_z - a) * (bins / (b - a))).astype(np.int64)
+    return np.clip(idx, 0, bins - 1)
+
+
+def _cascade_starts(counts: np.ndarray, m: int, balance: str) -> np.ndarray:
+    """First histogram bin of each cascade (sorted, distinct, all populated)."""
+    if balance == "depth":
+        groups = np.array_split(np.flatnonzero(counts), m)
+        return np.array([g[0] for g in groups if g.size], dtype=np.int64)
+    cumulative = np.cumsum(counts)
+    targets = np.arange(m) * (cumulative[-1] / m)
+    return np.unique(np.searchsorted(cumulative, targets, side="right"))
+
+
+def sdsm_adaptive_splits(
+    sample_depths: ArrayLike, m: int, bins: int = 256, *, balance: str = "depth"
+) -> AdaptiveSplits:
+    """SDSM splits that give no cascade to empty depth ranges, from a log-depth histogram.
+
+    The finite, positive entries of ``sample_depths`` (any shape; NaN marks empty pixels) are
+    binned in ``bins`` equal steps of log depth over their own ``[z_min, z_max]``. The
+    populated bins are then grouped into consecutive runs, one run per cascade:
+
+    - ``balance="depth"`` (default): equal numbers of populated bins, i.e. each cascade covers
+      the same *occupied* log-depth ratio. This is :func:`sdsm_log_splits` with the empty bins
+      cut out: on samples that fill the range evenly in log depth it gives the log splits (to
+      within one bin), and an empty range of depths costs nothing.
+    - ``balance="samples"``: each cascade starts at the bin holding its ``i * N / m``-th sample,
+      so cascades hold similar numbers of samples (quantiles in log depth). Beware: a crowded
+      depth (a wall filling most of the screen) takes most quantiles, and everything behind
+      it then shares one cascade of a large depth ratio.
+
+    Each split ``C_i`` (``i < k``) is the smallest sample depth of its cascade's first bin and
+    ``C_k = z_max``; every cascade therefore starts at one of its own samples, and a split never
+    lies inside an empty range: an empty range of depths always sits at the *end* of the
+    cascade before it (where :func:`partition_index` never sends a pixel). The result has
+    ``k <= m`` cascades, all with samples; ``k < m`` exactly when fewer than ``m`` distinct
+    first bins exist: with ``"depth"`` when fewer than ``m`` bins are populated (then
+    ``k`` = the number of populated bins), with ``"samples"`` when one bin holds more than
+    ``N / m`` samples (two quantiles share it). A last cascade whose samples all share one
+    depth ``z`` (or a frame with a single depth) ends at ``nextafter(z, inf)``.
+    """
+    m, bins = _cascade_count(m), _bin_count(bins)
+    if balance not in BALANCES:
+        raise ValueError(f"balance must be one of {BALANCES}, got {balance!r}")
+    z = _valid_samples(sample_depths)
+    z_min, z_max = float(z.min()), float(z.max())
+    if z_min == z_max:
+        return _adaptive([z_min, z_max], [z.size])
+    idx = _log_depth_bins(z, bins)
+    counts = np.bincount(idx, minlength=bins)
+    lowest = np.full(bins, np.inf)
+    np.minimum.at(lowest, idx, z)
+    starts = _cascade_starts(counts, m, balance)
+    return _adaptive(np.append(lowest[starts], z_max), np.add.reduceat(counts, starts))
+
+
+def _adaptive(splits: ArrayLike, counts: ArrayLike) -> AdaptiveSplits:
+    s = np.array(splits, dtype=np.float64)
+    if s[-1] == s[-2]:  # the last cascade has a single depth: close it one float later
+        s[-1] = np.nextafter(s[-1], np.inf)
+    c = np.array(counts, dtype=np.int64)
+    s.setflags(write=False)
+    c.setflags(write=False)
+    return AdaptiveSplits(s, c)
+
+
+# ---------------------------------------------------------------------------------------------
+# cascade selection
+
+
+def _valid_splits(splits: ArrayLike) -> np.ndarray:
+    s = np.asarray(splits, dtype=np.float64)
+    if s.ndim != 1 or not 2 <= s.size <= 128:
+        raise ValueError(f"splits must be a 1-D array of 2..128 depths, got shape {s.shape}")
+    if not (np.all(np.isfinite(s)) and np.all(np.diff(s) > 0.0)):
+        raise ValueError(f"splits must be finite and strictly increasing, got {s.tolist()}")
+    return s
+
+
+def partition_index(view_depth: ArrayLike, splits: ArrayLike) -> np.ndarray:
+    """Cascade of every pixel (int8, same shape as ``view_depth``), -1 where NaN or outside.
+
+    Cascade ``i`` holds depths in ``[C_i, C_{i+1})``; the last one also holds ``C_k`` itself,
+    so ``[C_0, C_k]`` is covered without gaps or overlaps.
+    """
+    s = _valid_splits(splits)
+    d = np.asarray(view_depth, dtype=np.float64)
+    k = s.size - 1
+    i = np.minimum(np.searchsorted(s, d, side="right") - 1, k - 1)
+    inside = (d >= s[0]) & (d <= s[-1])  # False for NaN
+    return np.where(inside, i, -1).astype(np.int8)

@@ -1,0 +1,350 @@
+"""Tests of softrice.splits: PSSM (uniform, log, practical) and SDSM split schemes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from softrice.splits import (
+    MAX_CASCADES,
+    log_splits,
+    partition_index,
+    practical_splits,
+    sdsm_adaptive_splits,
+    sdsm_log_splits,
+    uniform_splits,
+)
+
+PSSM = [uniform_splits, log_splits, practical_splits, sdsm_log_splits]
+
+
+def ulps_above(x: float, k: int) -> float:
+    for _ in range(k):
+        x = float(np.nextafter(x, np.inf))
+    return x
+
+
+def assert_valid_splits(c: np.ndarray, near: float, far: float, m: int) -> None:
+    assert c.dtype == np.float64 and c.shape == (m + 1,)
+    assert np.all(np.isfinite(c))
+    assert np.all(np.diff(c) > 0.0)
+    assert c[0] == near and c[-1] == far  # exact endpoints
+
+
+# ---------------------------------------------------------------------------------------------
+# known values
+
+
+def test_practical_known_values_by_hand():
+    # n=1, f=100, m=2, lam=0.5: C_1 = 0.5 * 10 + 0.5 * 50.5 = 30.25
+    np.testing.assert_allclose(practical_splits(1.0, 100.0, 2, 0.5), [1.0, 30.25, 100.0])
+    # n=1, f=16, m=4: log 1 2 4 8 16, uniform 1 4.75 8.5 12.25 16
+    np.testing.assert_allclose(
+        practical_splits(1.0, 16.0, 4, 0.5), [1.0, 3.375, 6.25, 10.125, 16.0], rtol=1e-15
+    )
+    # lam = 0.25: C_1 = 0.25 * 2 + 0.75 * 4.75
+    assert practical_splits(1.0, 16.0, 4, 0.25)[1] == pytest.approx(4.0625, rel=1e-15)
+
+
+def test_uniform_and_log_known_values():
+    np.testing.assert_array_equal(uniform_splits(1.0, 5.0, 4), [1.0, 2.0, 3.0, 4.0, 5.0])
+    np.testing.assert_allclose(log_splits(1.0, 1e4, 4), [1.0, 10.0, 100.0, 1e3, 1e4], rtol=1e-14)
+    np.testing.assert_allclose(sdsm_log_splits(2.0, 32.0, 4), [2, 4, 8, 16, 32], rtol=1e-15)
+    np.testing.assert_array_equal(log_splits(0.5, 8.0, 1), [0.5, 8.0])
+
+
+def test_practical_endpoints_of_lam_are_exactly_the_pure_schemes():
+    for near, far, m in [(0.1, 100.0, 4), (1e-4, 1e7, 8), (3.0, 7.0, 16)]:
+        np.testing.assert_array_equal(
+            practical_splits(near, far, m, 0.0), uniform_splits(near, far, m)
+        )
+        np.testing.assert_array_equal(practical_splits(near, far, m, 1.0), log_splits(near, far, m))
+
+
+# ---------------------------------------------------------------------------------------------
+# extremes and monotonicity
+
+
+@pytest.mark.parametrize("scheme", PSSM, ids=lambda f: f.__name__)
+@pytest.mark.parametrize("far", [1e3, 1e5, 1e7])
+@pytest.mark.parametrize("m", range(1, 9))
+def test_extremes_are_finite_and_strictly_increasing(scheme, far, m):
+    assert_valid_splits(scheme(1e-4, far, m), 1e-4, far, m)
+
+
+@pytest.mark.parametrize("scheme", PSSM, ids=lambda f: f.__name__)
+def test_sixteen_cascades_and_huge_ratios(scheme):
+    for near, far in [(1e-4, 1e7), (1e-300, 1e300), (1.0, 1.0 + 1e-12)]:
+        assert_valid_splits(scheme(near, far, MAX_CASCADES), near, far, MAX_CASCADES)
+
+
+def test_log_splits_keep_a_constant_ratio_at_extremes():
+    c = log_splits(1e-4, 1e7, 8)
+    np.testing.assert_allclose(c[1:] / c[:-1], 1e11 ** (1 / 8), rtol=1e-13)
+    c = log_splits(1e-300, 1e300, 16)  # far / near overflows float64: computed in log space
+    np.testing.assert_allclose(np.log10(c), np.linspace(-300.0, 300.0, 17), rtol=1e-13)
+
+
+def test_a_range_a_few_floats_wide_is_nudged_apart_or_refused():
+    far = ulps_above(1.0, 8)
+    for scheme in PSSM:
+        c = scheme(1.0, far, 8)
+        assert_valid_splits(c, 1.0, far, 8)
+        np.testing.assert_array_equal(c, [ulps_above(1.0, k) for k in range(9)])
+    # across a binade (float spacing doubles at 1.0) rounding makes neighbours collide
+    eps = 2.0**-53
+    near, far = 1.0 - 4 * eps, 1.0 + 8 * eps
+    every_float = [near, *(ulps_above(near, k) for k in range(1, 8)), far]
+    for scheme in PSSM:
+        np.testing.assert_array_equal(scheme(near, far, 8), every_float)
+    with pytest.raises(ValueError, match="too small to hold 8 cascades"):
+        uniform_splits(1.0, ulps_above(1.0, 7), 8)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    near=st.floats(1e-6, 1e3),
+    ratio_exp=st.floats(1e-6, 9.0),
+    m=st.integers(1, MAX_CASCADES),
+    lam=st.floats(0.0, 1.0),
+    lam2=st.floats(0.0, 1.0),
+)
+def test_practical_lies_between_log_and_uniform(near, ratio_exp, m, lam, lam2):
+    far = near * 10.0**ratio_exp
+    if far <= near:
+        return
+    c, lo, hi = (
+        practical_splits(near, far, m, lam),
+        log_splits(near, far, m),
+        uniform_splits(near, far, m),
+    )
+    assert_valid_splits(c, near, far, m)
+    tol = 1e-12 * far
+    assert np.all(lo <= c + tol) and np.all(c <= hi + tol)  # log <= uniform (convexity)
+    # more lam means smaller interior splits
+    a, b = sorted((lam, lam2))
+    assert np.all(practical_splits(near, far, m, b) <= practical_splits(near, far, m, a) + tol)
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((0.0, 10.0, 4), "near"),
+        ((-1.0, 10.0, 4), "near"),
+        ((math.nan, 10.0, 4), "near"),
+        ((math.inf, 10.0, 4), "near"),
+        ((1.0, 1.0, 4), "far"),
+        ((1.0, 0.5, 4), "far"),
+        ((1.0, math.nan, 4), "far"),
+        ((1.0, math.inf, 4), "far"),
+        ((1.0, 10.0, 0), "m"),
+        ((1.0, 10.0, MAX_CASCADES + 1), "m"),
+        ((1.0, 10.0, 2.5), "m"),
+        ((1.0, 10.0, True), "m"),
+        (("1", 10.0, 4), "near"),
+    ],
+)
+def test_bad_input_names_the_argument(args, match):
+    for scheme in (uniform_splits, log_splits, practical_splits):
+        with pytest.raises(ValueError, match=match):
+            scheme(*args)
+
+
+@pytest.mark.parametrize("lam", [-0.1, 1.1, math.nan, math.inf])
+def test_practical_rejects_lam_outside_unit_interval(lam):
+    with pytest.raises(ValueError, match="lam"):
+        practical_splits(1.0, 10.0, 4, lam)
+
+
+def test_sdsm_log_names_z_min_and_z_max():
+    with pytest.raises(ValueError, match="z_min"):
+        sdsm_log_splits(0.0, 10.0, 4)
+    with pytest.raises(ValueError, match="z_max"):
+        sdsm_log_splits(5.0, 5.0, 4)
+    assert sdsm_log_splits(np.float32(1.0), np.float64(4.0), np.int64(2))[1] == pytest.approx(2.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# SDSM adaptive
+
+
+def gap_samples(rng: np.random.Generator) -> np.ndarray:
+    """View depths in [1, 2] and [500, 1000] only, as a float32 buffer with empty pixels."""
+    z = np.concatenate([rng.uniform(1.0, 2.0, 30_000), rng.uniform(500.0, 1000.0, 10_000)])
+    z = rng.permutation(z).astype(np.float32)
+    z[::9] = np.nan
+    return z.reshape(200, 200)
+
+
+def assert_counts_match(result, depths) -> None:
+    idx = partition_index(depths, result.splits)
+    k = result.cascades
+    assert np.all(result.counts > 0)
+    np.testing.assert_array_equal(np.bincount(idx[idx >= 0], minlength=k), result.counts)
+    valid = np.isfinite(depths) & (depths > 0)
+    assert np.all(idx[valid] >= 0) and np.all(idx[~valid] == -1)
+
+
+@pytest.mark.parametrize("balance", ["depth", "samples"])
+@pytest.mark.parametrize("m", [1, 2, 4, 8])
+def test_adaptive_puts_no_cascade_into_an_empty_gap(balance, m):
+    depths = gap_samples(np.random.default_rng(0))
+    result = sdsm_adaptive_splits(depths, m, balance=balance)
+    s = result.splits
+    assert result.cascades == m and np.all(np.diff(s) > 0.0)
+    for a, b in zip(s[:-1], s[1:], strict=True):
+        assert not (a > 2.0 and b < 500.0)  # no interval lies inside the gap (2, 500)
+    # every split but the last is a sample: cascades start at their own nearest sample
+    assert set(s[:-1].tolist()) <= set(depths[np.isfinite(depths)].astype(np.float64).tolist())
+    assert s[0] == np.nanmin(depths) and s[-1] == np.nanmax(depths)
+    assert_counts_match(result, depths)
+    if m >= 2 and balance == "depth":  # both clusters get cascades
+        assert np.any(s[:-1] >= 500.0)
+
+
+def test_adaptive_depth_balance_shares_occupied_log_depth():
+    # both clusters span a log-depth ratio of 2, so with 4 cascades each gets two
+    depths = gap_samples(np.random.default_rng(1))
+    s = sdsm_adaptive_splits(depths, 4).splits
+    assert np.sum(s[:-1] < 2.0) == 2 and np.sum(s[:-1] >= 500.0) == 2
+
+
+def test_adaptive_samples_balance_shares_samples():
+    depths = gap_samples(np.random.default_rng(2))
+    result = sdsm_adaptive_splits(depths, 4, bins=1024, balance="samples")
+    share = result.counts / result.counts.sum()
+    np.testing.assert_allclose(share, 0.25, atol=0.01)
+
+
+@pytest.mark.parametrize("balance", ["depth", "samples"])
+def test_adaptive_on_uniform_log_depth_matches_log_splits(balance):
+    rng = np.random.default_rng(4)
+    z = np.exp(rng.uniform(math.log(0.1), math.log(1000.0), 100_000))
+    bins = 256
+    for m in (1, 2, 4, 8):
+        adaptive = sdsm_adaptive_splits(z, m, bins, balance=balance).splits
+        reference = sdsm_log_splits(z.min(), z.max(), m)
+        assert adaptive.shape == reference.shape
+        bin_width = math.log(z.max() / z.min()) / bins
+        np.testing.assert_allclose(np.log(adaptive), np.log(reference), atol=1.5 * bin_width)
+
+
+def test_fewer_populated_bins_than_cascades_gives_fewer_cascades():
+    depths = np.repeat([2.0, 5.0, 40.0], [100, 7, 30])
+    result = sdsm_adaptive_splits(depths, 8)
+    np.testing.assert_array_equal(result.splits[:-1], [2.0, 5.0, 40.0])
+    assert result.splits[-1] == np.nextafter(40.0, np.inf)  # last cascade of one depth
+    np.testing.assert_array_equal(result.counts, [100, 7, 30])
+    assert_counts_match(result, depths)
+
+
+def test_samples_balance_merges_quantiles_that_share_a_bin():
+    rng = np.random.default_rng(6)
+    depths = np.concatenate([np.full(9_000, 10.0), rng.uniform(1.0, 100.0, 1_000)])
+    result = sdsm_adaptive_splits(depths, 8, balance="samples")
+    # every quantile from 1/8 to 7/8 lies on the wall: two cascades, the second from its bin
+    assert result.cascades == 2
+    assert result.splits[1] <= 10.0 < result.splits[2]
+    assert_counts_match(result, depths)
+    # the depth balance is not fooled by the wall: all eight cascades, log-spaced
+    assert sdsm_adaptive_splits(depths, 8).cascades == 8
+
+
+def test_depths_whose_logs_coincide_make_one_cascade():
+    z = np.array([1e300, np.nextafter(1e300, np.inf)])
+    assert np.log(z[0]) == np.log(z[1])
+    result = sdsm_adaptive_splits(z, 4)
+    np.testing.assert_array_equal(result.splits, z)
+    assert_counts_match(result, z)
+
+
+def test_single_depth_is_one_cascade():
+    result = sdsm_adaptive_splits(np.array([[3.0, np.nan], [3.0, -1.0]]), 4)
+    np.testing.assert_array_equal(result.splits, [3.0, np.nextafter(3.0, np.inf)])
+    np.testing.assert_array_equal(result.counts, [2])
+    assert result.cascades == 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    m=st.integers(1, MAX_CASCADES),
+    bins=st.integers(1, 512),
+    clusters=st.integers(1, 5),
+    balance=st.sampled_from(["depth", "samples"]),
+)
+def test_adaptive_invariants_on_random_clusters(seed, m, bins, clusters, balance):
+    rng = np.random.default_rng(seed)
+    centres = np.exp(rng.uniform(math.log(1e-4), math.log(1e7), clusters))
+    widths = rng.uniform(0.0, 0.5, clusters)
+    sizes = rng.integers(1, 400, clusters)
+    z = np.concatenate(
+        [c * np.exp(rng.uniform(-w, w, n)) for c, w, n in zip(centres, widths, sizes, strict=True)]
+    )
+    result = sdsm_adaptive_splits(z, m, bins, balance=balance)
+    assert 1 <= result.cascades <= m
+    assert np.all(np.isfinite(result.splits)) and np.all(np.diff(result.splits) > 0.0)
+    assert result.splits[0] == z.min() and result.splits[-1] >= z.max()
+    assert result.counts.sum() == z.size
+    assert_counts_match(result, z)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"sample_depths": [np.nan, -1.0, 0.0]}, "no finite, positive"),
+        ({"sample_depths": []}, "no finite, positive"),
+        ({"sample_depths": [1.0, 2.0], "m": 0}, "m"),
+        ({"sample_depths": [1.0, 2.0], "m": 17}, "m"),
+        ({"sample_depths": [1.0, 2.0], "bins": 0}, "bins"),
+        ({"sample_depths": [1.0, 2.0], "bins": 2.0}, "bins"),
+        ({"sample_depths": [1.0, 2.0], "balance": "kmeans"}, "balance"),
+        ({"sample_depths": "deep"}, "sample_depths"),
+    ],
+)
+def test_adaptive_rejects_bad_input(kwargs, match):
+    kwargs = {"m": 4} | kwargs
+    with pytest.raises(ValueError, match=match):
+        sdsm_adaptive_splits(**kwargs)
+
+
+# ---------------------------------------------------------------------------------------------
+# partition_index
+
+
+def test_partition_index_known_values():
+    splits = [1.0, 2.0, 4.0, 8.0]
+    d = np.array([[1.0, 1.999, 2.0, 7.99], [8.0, 8.001, 0.5, np.nan], [np.inf, -np.inf, 4.0, 3.0]])
+    idx = partition_index(d.astype(np.float32), splits)
+    assert idx.dtype == np.int8 and idx.shape == d.shape
+    np.testing.assert_array_equal(idx, [[0, 0, 1, 2], [2, -1, -1, -1], [-1, -1, 2, 1]])
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    m=st.integers(1, MAX_CASCADES),
+    lam=st.floats(0.0, 1.0),
+    t=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=50),
+)
+def test_partition_index_agrees_with_the_intervals(m, lam, t):
+    splits = practical_splits(0.1, 500.0, m, lam)
+    d = 0.1 + np.array(t) * (500.0 - 0.1)
+    idx = partition_index(d, splits).astype(np.int64)
+    assert np.all((idx >= 0) & (idx < m))
+    assert np.all(splits[idx] <= d)
+    upper = splits[idx + 1]
+    assert np.all((d < upper) | ((idx == m - 1) & (d == upper)))
+
+
+@pytest.mark.parametrize("splits", [[1.0], [2.0, 1.0], [1.0, 1.0], [1.0, np.nan], [[1.0, 2.0]]])
+def test_partition_index_rejects_bad_splits(splits):
+    with pytest.raises(ValueError, match="splits"):
+        partition_index(np.ones(3), splits)
