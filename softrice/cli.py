@@ -64,6 +64,30 @@ def _parser() -> argparse.ArgumentParser:
         default=1,
         help="MSAA samples per pixel of the camera view (1)",
     )
+    shadows = render.add_argument_group("shadows (cascaded shadow maps)")
+    shadows.add_argument(
+        "--partition",
+        choices=("pssm", "sdsm", "sheared-sdsm"),
+        default="sdsm",
+        help="how the view depth range is split into cascades and each light frustum "
+        "fitted: PSSM fits the view-frustum slice, SDSM the visible samples (sdsm)",
+    )
+    shadows.add_argument("--cascades", type=_positive_int, default=4, help="1..8 (4)")
+    shadows.add_argument(
+        "--shadow-size", type=_positive_int, default=1024, help="texels per map side (1024)"
+    )
+    shadows.add_argument(
+        "--shadow-filter",
+        choices=("none", "hard", "pcf"),
+        default="pcf",
+        help="hard depth comparison, percentage-closer filtering, or no shadows (pcf)",
+    )
+    shadows.add_argument(
+        "--blend", type=float, default=0.0, help="fade band between cascades, 0..0.5 (0)"
+    )
+    shadows.add_argument(
+        "--stabilize", action="store_true", help="PSSM: bounding spheres snapped to texels"
+    )
     render.add_argument("--seed", type=int, default=0, help="seed of the built-in scene (0)")
     render.add_argument(
         "--threads", type=_positive_int, default=None, help="Numba threads (default: all)"
@@ -94,8 +118,11 @@ def _render(args: argparse.Namespace) -> int:
     _say(f"rendering {scene.name or args.scene} ({scene.merged().triangle_count:,} triangles) "
          f"at {args.width}x{args.height} ...")  # fmt: skip
     frame = sr.render(
-        scene, args.width, args.height, samples=args.samples, seed=args.seed, threads=args.threads
-    )
+        scene, args.width, args.height, samples=args.samples, seed=args.seed,
+        threads=args.threads, partition=args.partition, cascades=args.cascades,
+        shadow_size=args.shadow_size, blend=args.blend, stabilize=args.stabilize,
+        shadow_filter=None if args.shadow_filter == "none" else args.shadow_filter,
+    )  # fmt: skip
     stages = ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in frame.timings.items())
     _say(f"done: {stages}")
     paths = frame.save(args.out)

@@ -17,14 +17,16 @@ from pathlib import Path
 import numpy as np
 
 from softrice import images
+from softrice.cascades import CascadeSet, build_cascades, cascade_visibility, texel_density
 from softrice.deferred import shade, to_display
 from softrice.gbuffer import GBuffer, build_gbuffer
+from softrice.pcf import Bias
 from softrice.raster import RasterResult, rasterize, validate_size
 from softrice.scene import Scene
 from softrice.transforms import to_clip
 
-PARTITIONS = (None,)
-SHADOW_FILTERS = (None,)
+PARTITIONS = ("pssm", "sdsm", "sheared-sdsm")
+SHADOW_FILTERS = (None, "hard", "pcf")
 OBSCURANCES = (None,)
 
 
@@ -35,7 +37,8 @@ class Frame:
     image (H, W, 3) float32 linear colour (NaN where empty); gbuffer; visibility (H, W)
     float32 light visibility in [0, 1]; obscurance (H, W) float32 in [0, 1] (0 = open);
     cascade (H, W) int8 cascade index (-1 where empty or without shadow maps);
-    timings: stage name -> seconds; settings: the arguments of ``render``.
+    timings: stage name -> seconds; settings: the arguments of ``render``; raster: the
+    camera's visibility buffer; shadows: the cascades and their maps (None without).
     """
 
     image: np.ndarray
@@ -46,6 +49,7 @@ class Frame:
     timings: dict[str, float]
     settings: dict[str, object]
     raster: RasterResult = field(repr=False)
+    shadows: CascadeSet | None = field(default=None, repr=False)
 
     def views(self) -> dict[str, np.ndarray]:
         """Display images (float RGB in [0, 1]) of the image and every buffer, by file stem."""
@@ -60,7 +64,24 @@ class Frame:
             "triangle": images.ids_to_rgb(g.triangle),
             "mesh": images.ids_to_rgb(g.mesh),
             "visibility": images.colormap(self.visibility, "heat", 0.0, 1.0),
+            **self._shadow_views(),
         }
+
+    def _shadow_views(self) -> dict[str, np.ndarray]:
+        if self.shadows is None or not self.shadows.cascades:
+            return {}
+        views = {
+            "cascade": images.ids_to_rgb(self.cascade),
+            # log2 texels per pixel: 0 (one texel per pixel) in the middle of the map
+            "texel_density": images.colormap(
+                np.log2(np.maximum(texel_density(self.gbuffer, self.shadows), 1e-6)),
+                "coolwarm", -4.0, 4.0,
+            ),
+        }  # fmt: skip
+        for c in self.shadows.cascades:
+            if c.depth is not None:
+                views[f"shadow_map_{c.index}"] = images.depth_to_grey(c.depth)
+        return views
 
     def save(self, out_dir: str | Path) -> list[Path]:
         """Write every view as PNG, a labelled contact sheet and ``frame.json``.
@@ -82,8 +103,26 @@ class Frame:
             "settings": self.settings,
             "timings_s": {k: round(v, 6) for k, v in self.timings.items()},
             "raster_stats": self.raster.stats,
+            "cascades": _cascade_summary(self.shadows),
             "covered_pixels": int(self.gbuffer.mask.sum()),
         }
+
+
+def _cascade_summary(shadows: CascadeSet | None) -> list[dict[str, object]]:
+    if shadows is None:
+        return []
+    return [
+        {
+            "index": c.index,
+            "near": c.near,
+            "far": c.far,
+            "skipped": bool(c.skipped),
+            "casters": int(c.casters.size),
+            "texel_m": c.texel_world,
+            "depth_range_m": c.depth_range,
+        }
+        for c in shadows.cascades
+    ]
 
 
 def _log(view_depth: np.ndarray) -> np.ndarray:
@@ -126,25 +165,47 @@ def _choice(name: str, value: object, valid: tuple) -> None:
         raise ValueError(f"{name} must be one of {shown} in this version, got {value!r}")
 
 
+def _check_shadow_options(cascades: int, shadow_size: int) -> None:
+    if isinstance(cascades, bool) or not isinstance(cascades, int) or not 1 <= cascades <= 8:
+        raise ValueError(f"cascades must be a whole number from 1 to 8, got {cascades!r}")
+    ok = isinstance(shadow_size, int) and not isinstance(shadow_size, bool)
+    if not ok or not 16 <= shadow_size <= 8192:
+        raise ValueError(
+            f"shadow_size must be a whole number of texels, 16..8192, got {shadow_size!r}"
+        )
+
+
 def render(
     scene: Scene,
     width: int = 1280,
     height: int = 720,
     *,
     samples: int = 1,
-    partition: str | None = None,
+    partition: str = "sdsm",
     cascades: int = 4,
     shadow_size: int = 1024,
-    shadow_filter: str | None = None,
+    shadow_filter: str | None = "pcf",
     obscurance: str | None = None,
     seed: int = 0,
     threads: int | None = None,
+    lam: float = 0.5,
+    stabilize: bool = False,
+    splits: str = "log",
+    blend: float = 0.0,
+    pcf_kernel: str = "poisson",
+    pcf_radius: float = 1.5,
+    pcf_taps: int = 16,
+    bias: Bias | None = None,
 ) -> Frame:
     """Render ``scene`` from its camera into a :class:`Frame`.
 
-    ``samples`` is the camera's MSAA sample count (the G-buffer is taken at sample 0).
-    ``partition``, ``cascades``, ``shadow_size``, ``shadow_filter`` and ``obscurance`` select
-    the shadow and obscurance techniques; this version implements none yet (None only).
+    ``samples``: the camera's MSAA sample count (the G-buffer is taken at sample 0).
+    Shadows: ``partition`` "pssm" | "sdsm" | "sheared-sdsm" (``cascades.py``), ``cascades``
+    (1..8) maps of ``shadow_size``² texels, ``shadow_filter`` "hard" | "pcf" (``pcf.py``)
+    or None for no shadows. PSSM options: ``lam`` (practical-split blend), ``stabilize``;
+    SDSM: ``splits`` "log" | "adaptive". ``blend``: a fade band between cascades (fraction
+    of a partition). PCF: ``pcf_kernel`` "poisson" | "box", ``pcf_radius`` in texels,
+    ``pcf_taps``; ``bias``: a ``pcf.Bias``. ``obscurance``: not implemented yet (None).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a softrice.Scene, got {type(scene).__name__}")
@@ -152,6 +213,7 @@ def render(
     _choice("partition", partition, PARTITIONS)
     _choice("shadow_filter", shadow_filter, SHADOW_FILTERS)
     _choice("obscurance", obscurance, OBSCURANCES)
+    _check_shadow_options(cascades, shadow_size)
     timings: dict[str, float] = {}
     t = time.perf_counter()
     geometry = scene.merged()
@@ -164,11 +226,28 @@ def render(
     gbuffer = build_gbuffer(raster, geometry, camera.view, eye=camera.position)
     timings["gbuffer"] = time.perf_counter() - t
 
-    t = time.perf_counter()
     mask = gbuffer.mask
-    visibility = np.where(mask, 1.0, np.nan).astype(np.float32)
+    shadows = None
+    if shadow_filter is None:
+        visibility = np.where(mask, 1.0, np.nan).astype(np.float32)
+        cascade = np.full(mask.shape, -1, np.int8)
+    else:
+        shadows = build_cascades(
+            scene, gbuffer, width / height, partition, cascades, shadow_size, lam=lam,
+            stabilize=stabilize, splits=splits, blend=blend,
+        )  # fmt: skip
+        for stage, seconds in shadows.timings.items():
+            timings[f"shadow_{stage}"] = seconds
+        t = time.perf_counter()
+        visibility = cascade_visibility(
+            gbuffer, shadows, scene.light.direction, shadow_filter, blend=blend,
+            kernel=pcf_kernel, radius=pcf_radius, taps=pcf_taps, bias=bias, seed=seed,
+        )  # fmt: skip
+        cascade = shadows.index
+        timings["shadow_lookup"] = time.perf_counter() - t
+
+    t = time.perf_counter()
     obscurance_buf = np.where(mask, 0.0, np.nan).astype(np.float32)
-    cascade = np.full(mask.shape, -1, np.int8)
     image = shade(gbuffer, scene.light, visibility, obscurance_buf)
     timings["shading"] = time.perf_counter() - t
     settings = {
@@ -182,5 +261,13 @@ def render(
         "shadow_filter": shadow_filter,
         "obscurance": obscurance,
         "seed": seed,
+        "lam": lam,
+        "stabilize": stabilize,
+        "splits": splits,
+        "blend": blend,
+        "pcf_kernel": pcf_kernel,
+        "pcf_radius": pcf_radius,
+        "pcf_taps": pcf_taps,
     }
-    return Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings, raster)
+    return Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings, raster,
+                 shadows)  # fmt: skip

@@ -20,6 +20,21 @@ def frame():
     return sr.render(sr.builtin_scene("box-on-plane"), 64, 40)
 
 
+def test_shadows_darken_the_image_where_the_ground_truth_is_shadowed(frame):
+    from softrice.reference import ray_traced_visibility
+
+    scene = sr.builtin_scene("box-on-plane")
+    big = sr.render(scene, 160, 100, shadow_filter="hard")
+    ref = ray_traced_visibility(scene, big.gbuffer)
+    g = big.gbuffer
+    ground = g.mask & (g.normal[..., 1] > 0.99) & (g.position[..., 1] < 0.01)
+    shadowed, lit = ground & (ref == 0), ground & (ref == 1)
+    assert shadowed.sum() > 50 and lit.sum() > 50
+    luminance = big.image.sum(axis=-1)
+    assert np.median(luminance[shadowed]) < 0.5 * np.median(luminance[lit])
+    assert np.mean(big.visibility[shadowed] == 0) > 0.9
+
+
 def test_frame_buffers_follow_the_contract(frame):
     mask = frame.gbuffer.mask
     assert 0 < mask.sum() < mask.size
@@ -37,7 +52,7 @@ def test_shading_is_lambert(frame):
     light = sr.builtin_scene("box-on-plane").light
     n_dot_l = np.clip(g.normal @ light.to_light, 0, None)
     sun = np.asarray(light.color) * light.intensity
-    expected = g.albedo * (0.25 + n_dot_l[..., None] * sun)
+    expected = g.albedo * (0.25 + (n_dot_l * frame.visibility)[..., None] * sun)
     np.testing.assert_allclose(frame.image[g.mask], expected[g.mask], rtol=1e-5, atol=1e-6)
 
 
@@ -70,6 +85,12 @@ def test_render_rejects_bad_arguments():
         sr.render(scene, 0, 8)
     with pytest.raises(ValueError, match="shadow_filter"):
         sr.render(scene, 8, 8, shadow_filter="blurry")
+    with pytest.raises(ValueError, match="partition"):
+        sr.render(scene, 8, 8, partition="psm")
+    with pytest.raises(ValueError, match="cascades"):
+        sr.render(scene, 8, 8, cascades=0)
+    with pytest.raises(ValueError, match="shadow_size"):
+        sr.render(scene, 8, 8, shadow_size=10**6)
 
 
 # -- the command line ----------------------------------------------------------------

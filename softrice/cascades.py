@@ -1,0 +1,420 @@
+"""Cascaded shadow maps: one orthographic light frustum per depth partition.
+
+The camera's depth range is cut into partitions (``splits.py``); each partition gets its
+own shadow map, so near geometry gets many texels and far geometry few. How a partition's
+light frustum is fitted is what the schemes differ in (seed slides 2.3–2.10):
+
+* **PSSM** (Zhang et al., "Parallel-Split Shadow Maps", VRCIA 2006): the frustum bounds the
+  *view-frustum slice* between two split distances, whatever is visible in it. With
+  ``stabilize=True`` it bounds the slice's bounding sphere instead and snaps its origin to
+  whole texels, so the map does not shimmer when the camera turns or moves.
+* **SDSM** (Lauritzen, Salvi and Lefohn, "Sample Distribution Shadow Maps", I3D 2011): the
+  frustum bounds the light-space AABB of the partition's *visible samples*, found by a
+  reduction over the G-buffer (``reduce.py``); partitions without samples get no map.
+* **Sheared SDSM** (seed slide 2.10, "immature"; softrice's reading): light space is sheared
+  by ``z' = z + s_x x + s_y y`` so that the ground plane becomes a plane of constant ``z'``.
+  x and y are unchanged, so every texel still looks along the light and the depth order
+  along each light ray is kept, but a flat, inclined scene occupies a thin slab of ``z'``:
+  the depth range, and with it the depth quantisation and slope bias, shrinks.
+
+In every scheme the near plane is pulled back toward the light to include every caster
+that can shadow the partition: triangles are culled per cascade by their light-space box
+(outside the partition's x/y footprint, or entirely behind its receivers), and the nearest
+remaining one sets the near plane. Lessons 05, 07 and 08 show the frusta and their maps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from softrice import transforms
+from softrice.raster import rasterize
+
+PARTITIONS = ("pssm", "sdsm", "sheared-sdsm")
+
+
+@dataclass
+class Cascade:
+    """One partition's light frustum and shadow map.
+
+    ``near``/``far``: the partition's view-depth interval. ``light_view``: world -> light
+    space (4x4, including the shear of sheared SDSM). ``lo``/``hi``: the frustum's box in
+    that light space (z toward the light). ``matrix``: world -> light clip (4x4).
+    ``depth``: the (S, S) shadow map of window depths (None when skipped). ``casters``:
+    indices of the faces rendered into it.
+    """
+
+    index: int
+    near: float
+    far: float
+    light_view: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    size: int
+    skipped: bool = False
+    depth: np.ndarray | None = None
+    casters: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def projection(self) -> np.ndarray:
+        """Light view -> clip: orthographic over the box (the light looks down -z)."""
+        lo, hi = self.lo, self.hi
+        return transforms.orthographic(lo[0], hi[0], lo[1], hi[1], -hi[2], -lo[2])
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self.projection @ self.light_view
+
+    @property
+    def texel_world(self) -> float:
+        """Edge of one texel in world units (the larger of x and y)."""
+        return float(max(self.hi[0] - self.lo[0], self.hi[1] - self.lo[1]) / self.size)
+
+    @property
+    def depth_range(self) -> float:
+        return float(self.hi[2] - self.lo[2])
+
+
+# --------------------------------------------------------------------------------------
+# light space with an optional shear
+# --------------------------------------------------------------------------------------
+
+
+def shear_matrix(basis: np.ndarray, up: np.ndarray = (0.0, 1.0, 0.0)) -> np.ndarray:
+    """The light-space shear ``z' = z + s_x x + s_y y`` that flattens the plane normal to
+    ``up`` (world) into a plane of constant ``z'``; the identity when the light grazes it.
+
+    With ``n = basis @ up``, the plane ``n . p = c`` reads ``z = (c - n_x x - n_y y)/n_z``,
+    so ``s = (n_x, n_y) / n_z``. Shears steeper than 10 (light within ~6 degrees of the
+    plane) are not applied: they would stretch depth rather than save it.
+    """
+    n = np.asarray(basis, dtype=np.float64) @ np.asarray(up, dtype=np.float64)
+    shear = np.eye(4)
+    if abs(n[2]) > 1e-9:
+        s = n[:2] / n[2]
+        if np.all(np.abs(s) <= 10.0):
+            shear[2, 0], shear[2, 1] = s
+    return shear
+
+
+def light_view_matrix(basis: np.ndarray, shear: np.ndarray | None = None) -> np.ndarray:
+    """World -> (sheared) light space: rotation by ``basis`` (rows x, y, z), then shear."""
+    view = np.eye(4)
+    view[:3, :3] = basis
+    return view if shear is None else shear @ view
+
+
+def _apply(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+# --------------------------------------------------------------------------------------
+# fitting the boxes
+# --------------------------------------------------------------------------------------
+
+
+def slice_corners(camera, aspect: float, near: float, far: float) -> np.ndarray:
+    """The 8 world-space corners of the camera frustum between view depths near and far."""
+    proj = transforms.perspective(camera.fov_y, aspect, near, far)
+    return transforms.frustum_corners(proj @ camera.view)
+
+
+def pssm_box(corners_light: np.ndarray, size: int, stabilize: bool) -> tuple[np.ndarray, ...]:
+    """x/y box of a view-frustum slice (given in light space); z from the corners."""
+    lo, hi = corners_light.min(axis=0), corners_light.max(axis=0)
+    if stabilize:  # a sphere does not change size as the slice rotates; snap to texels
+        centre = 0.5 * (lo + hi)
+        radius = float(np.max(np.linalg.norm(corners_light - centre, axis=1)))
+        texel = 2.0 * radius / size
+        centre[:2] = np.floor(centre[:2] / texel) * texel
+        lo[:2], hi[:2] = centre[:2] - radius, centre[:2] + radius
+    return lo, hi
+
+
+def pad_box(lo: np.ndarray, hi: np.ndarray, size: int, texels: float) -> tuple[np.ndarray, ...]:
+    """Grow the x/y box by ``texels`` texels on every side (room for filter kernels) and
+    make it square, so texels are square in world space."""
+    lo, hi = lo.copy(), hi.copy()
+    centre = 0.5 * (lo[:2] + hi[:2])
+    half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1], 1e-9)
+    half *= size / max(size - 2.0 * texels, 1.0)
+    lo[:2], hi[:2] = centre - half, centre + half
+    return lo, hi
+
+
+def cull_casters(tri_lo: np.ndarray, tri_hi: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray) -> np.ndarray:  # fmt: skip
+    """Faces whose light-space box overlaps the cascade's x/y footprint and reaches the
+    receivers (is not entirely farther from the light than ``lo[2]``)."""
+    keep = (tri_hi[:, 0] >= lo[0]) & (tri_lo[:, 0] <= hi[0])
+    keep &= (tri_hi[:, 1] >= lo[1]) & (tri_lo[:, 1] <= hi[1])
+    keep &= tri_hi[:, 2] >= lo[2]
+    return np.flatnonzero(keep)
+
+
+def triangle_boxes(points_light: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Light-space AABB of every face: (M, 3) lo and hi."""
+    corners = points_light[faces]  # (M, 3, 3)
+    return corners.min(axis=1), corners.max(axis=1)
+
+
+def render_cascade(
+    cascade: Cascade,
+    positions: np.ndarray,
+    faces: np.ndarray,
+    tri_lo: np.ndarray,
+    tri_hi: np.ndarray,
+    samples: int = 1,
+) -> Cascade:
+    """Cull casters, pull the near plane back to the nearest one, rasterize the map."""
+    casters = cull_casters(tri_lo, tri_hi, cascade.lo, cascade.hi)
+    cascade.casters = casters
+    if casters.size == 0:  # nothing can shadow the partition: everything is lit
+        cascade.depth = np.ones((cascade.size, cascade.size), np.float32)
+        return cascade
+    margin = 1e-4 * max(cascade.depth_range, 1e-6)
+    cascade.hi = cascade.hi.copy()
+    cascade.hi[2] = max(cascade.hi[2], float(tri_hi[casters, 2].max())) + margin
+    cascade.lo = cascade.lo.copy()
+    cascade.lo[2] -= margin
+    clip = transforms.to_clip(positions, cascade.matrix)
+    res = rasterize(clip, faces[casters], cascade.size, cascade.size, samples=samples,
+                    bary=False, ids=False)  # fmt: skip
+    cascade.depth = res.depth
+    cascade.timings = dict(res.timings)
+    return cascade
+
+
+# --------------------------------------------------------------------------------------
+# the whole set: fit, render, select
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class CascadeSet:
+    """All cascades of one frame, and which one each pixel uses.
+
+    ``splits``: the m + 1 partition depths; ``index``: (H, W) int8 cascade per pixel (-1
+    where empty); ``light_view``: world -> (sheared) light space; ``basis``: the 3x3 light
+    rotation (``lightspace.light_basis``).
+    """
+
+    partition: str
+    splits: np.ndarray
+    cascades: list[Cascade]
+    index: np.ndarray
+    basis: np.ndarray
+    light_view: np.ndarray
+    timings: dict[str, float]
+
+    def stacked(self) -> tuple[np.ndarray, ...]:
+        """(matrices (C,4,4), maps (C,S,S), texel_world (C,), depth_range (C,)) for lookups."""
+        size = self.cascades[0].size
+        empty = np.ones((size, size), np.float32)
+        maps = np.stack([empty if c.depth is None else c.depth for c in self.cascades])
+        matrices = np.stack([c.matrix for c in self.cascades])
+        texel = np.array([c.texel_world for c in self.cascades])
+        depth_range = np.array([c.depth_range for c in self.cascades])
+        return matrices, maps, texel, depth_range
+
+
+def _splits(partition: str, camera, view_depth: np.ndarray, m: int, lam: float, scheme: str):
+    from softrice.reduce import depth_bounds
+    from softrice.splits import practical_splits, sdsm_adaptive_splits, sdsm_log_splits
+
+    if partition == "pssm":
+        return practical_splits(camera.near, camera.far, m, lam)
+    z_min, z_max = depth_bounds(view_depth)
+    if not np.isfinite(z_min):
+        return None  # nothing visible: no cascade at all
+    z_max = max(z_max, np.nextafter(z_min, np.inf) * (1 + 1e-9))
+    if scheme == "adaptive":
+        return sdsm_adaptive_splits(view_depth[np.isfinite(view_depth)], m).splits
+    return sdsm_log_splits(z_min, z_max, m)
+
+
+def _pixel_index(view_depth: np.ndarray, splits: np.ndarray) -> np.ndarray:
+    from softrice.splits import partition_index
+
+    # float32 view depths may round just outside [C_0, C_m]: clamp them in
+    z = np.clip(view_depth.astype(np.float64), splits[0], splits[-1])
+    index = partition_index(np.where(np.isfinite(view_depth), z, np.nan), splits)
+    return index
+
+
+def _snap(lo: np.ndarray, hi: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Move the square x/y box by less than a texel so its corner sits on the texel grid."""
+    texel = (hi[0] - lo[0]) / size
+    shift = lo[:2] - np.floor(lo[:2] / texel) * texel
+    lo, hi = lo.copy(), hi.copy()
+    lo[:2] -= shift
+    hi[:2] -= shift
+    return lo, hi
+
+
+def build_cascades(
+    scene,
+    gbuffer,
+    aspect: float,
+    partition: str = "sdsm",
+    cascades: int = 4,
+    shadow_size: int = 1024,
+    lam: float = 0.5,
+    stabilize: bool = False,
+    splits: str = "log",
+    pad_texels: float = 3.0,
+    samples: int = 1,
+    blend: float = 0.0,
+) -> CascadeSet:
+    """Fit and render the cascades of one frame (see the module docstring).
+
+    ``lam``: the PSSM practical-split blend; ``stabilize``: PSSM bounding spheres snapped
+    to texels; ``splits``: "log" or "adaptive" SDSM partitions; ``pad_texels``: room kept
+    around every box for filter kernels; ``samples``: MSAA of the shadow maps; ``blend``:
+    the blend band of ``cascade_visibility`` (each cascade then also covers the band at
+    the end of the partition before it).
+    """
+    import time
+
+    from softrice.lightspace import light_basis
+    from softrice.reduce import partition_bounds
+
+    if partition not in PARTITIONS:
+        raise ValueError(f"partition must be one of {', '.join(PARTITIONS)}, got {partition!r}")
+    if splits not in ("log", "adaptive"):
+        raise ValueError(f"splits must be 'log' or 'adaptive', got {splits!r}")
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    camera, geometry = scene.camera, scene.merged()
+    basis = light_basis(scene.light.direction, camera.forward, camera.up)
+    shear = shear_matrix(basis) if partition == "sheared-sdsm" else None
+    view = light_view_matrix(basis, shear)
+    points = _apply(view, geometry.positions)
+    tri_lo, tri_hi = triangle_boxes(points, geometry.faces)
+    split_depths = _splits(partition, camera, gbuffer.view_depth, cascades, lam, splits)
+    timings["fit"] = time.perf_counter() - t
+    if split_depths is None:
+        empty = np.full(gbuffer.view_depth.shape, -1, np.int8)
+        return CascadeSet(partition, np.zeros(0), [], empty, basis, view, timings)
+
+    t = time.perf_counter()
+    index = _pixel_index(gbuffer.view_depth, split_depths)
+    m = len(split_depths) - 1
+    samples_light = _apply(view, gbuffer.position.astype(np.float64).reshape(-1, 3))
+    samples_light = samples_light.reshape(gbuffer.position.shape)
+    s_lo, s_hi, counts = partition_bounds(samples_light, index, m)
+    if blend > 0.0:  # cascade i + 1 must also hold the blend band at the end of partition i
+        band = _blend_band(gbuffer.view_depth, index, split_depths, blend)
+        b_lo, b_hi, b_counts = partition_bounds(samples_light, band, m)
+        has = b_counts > 0
+        s_lo[has] = np.where(counts[has, None] > 0, np.minimum(s_lo[has], b_lo[has]), b_lo[has])
+        s_hi[has] = np.where(counts[has, None] > 0, np.maximum(s_hi[has], b_hi[has]), b_hi[has])
+        counts = counts + b_counts
+    timings["reduce"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    result = []
+    for i in range(m):
+        near, far = float(split_depths[i]), float(split_depths[i + 1])
+        if partition == "pssm":
+            start = near if i == 0 else near - blend * (near - float(split_depths[i - 1]))
+            corners = _apply(view, slice_corners(camera, aspect, start, far))
+            lo, hi = pssm_box(corners, shadow_size, stabilize)
+        else:
+            lo, hi = s_lo[i].astype(np.float64), s_hi[i].astype(np.float64)
+        cascade = Cascade(i, near, far, view, lo, hi, shadow_size, skipped=counts[i] == 0)
+        if not cascade.skipped:
+            lo, hi = pad_box(lo, hi, shadow_size, pad_texels)
+            if partition == "pssm" and stabilize:
+                lo, hi = _snap(lo, hi, shadow_size)
+            cascade.lo, cascade.hi = lo, hi
+            render_cascade(cascade, geometry.positions, geometry.faces, tri_lo, tri_hi, samples)
+        result.append(cascade)
+    timings["shadow_maps"] = time.perf_counter() - t
+    return CascadeSet(partition, split_depths, result, index, basis, view, timings)
+
+
+def texel_density(gbuffer, shadows: CascadeSet) -> np.ndarray:
+    """Shadow-map texels per screen pixel (H, W) float32: ``|det d(u, v)/d(x, y)|``.
+
+    ``(u, v)`` are the texel coordinates of each pixel's surface point in its cascade, and
+    the derivatives are finite differences to the right and lower neighbours. Below 1 the
+    map is undersampled (one texel covers several pixels: perspective aliasing, blocky
+    shadow edges); above 1 texels are wasted. NaN where undefined.
+    """
+    height, width = shadows.index.shape
+    uv = np.full((height, width, 2), np.nan)
+    for c in shadows.cascades:
+        sel = shadows.index == c.index
+        if c.skipped or not sel.any():
+            continue
+        clip = transforms.to_clip(gbuffer.position[sel].astype(np.float64), c.matrix)
+        uv[sel, 0] = (clip[:, 0] / clip[:, 3] + 1) * 0.5 * c.size
+        uv[sel, 1] = (1 - clip[:, 1] / clip[:, 3]) * 0.5 * c.size
+    same_x = shadows.index[:, 1:] == shadows.index[:, :-1]
+    same_y = shadows.index[1:, :] == shadows.index[:-1, :]
+    dx = np.full_like(uv, np.nan)
+    dy = np.full_like(uv, np.nan)
+    dx[:, :-1] = np.where(same_x[..., None], uv[:, 1:] - uv[:, :-1], np.nan)
+    dy[:-1, :] = np.where(same_y[..., None], uv[1:, :] - uv[:-1, :], np.nan)
+    det = np.abs(dx[..., 0] * dy[..., 1] - dx[..., 1] * dy[..., 0])
+    return det.astype(np.float32)
+
+
+def cascade_visibility(
+    gbuffer,
+    shadows: CascadeSet,
+    light_direction: np.ndarray,
+    filter: str = "pcf",
+    blend: float = 0.0,
+    **lookup,
+) -> np.ndarray:
+    """Light visibility (H, W) float32 of every G-buffer pixel from its cascade.
+
+    ``blend`` in [0, 0.5]: in the last ``blend`` fraction of a partition's depth interval
+    the result fades linearly into the next cascade's, hiding the seam where the shadow
+    resolution changes. Further keywords go to ``pcf.shadow_visibility`` (kernel, radius,
+    taps, bias, rotate, seed).
+    """
+    from softrice.pcf import shadow_visibility
+
+    _check_blend(blend)
+    mask = gbuffer.mask
+    if not shadows.cascades:  # nothing visible
+        return np.where(mask, 1.0, np.nan).astype(np.float32)
+    stacked = shadows.stacked()
+    args = (gbuffer.position, gbuffer.normal)
+    vis = shadow_visibility(*args, shadows.index, *stacked, light_direction, filter, **lookup)
+    if blend > 0.0 and len(shadows.cascades) > 1:
+        nxt = _blend_band(gbuffer.view_depth, shadows.index, shadows.splits, blend)
+        band = nxt >= 0
+        if band.any():
+            vis_next = shadow_visibility(*args, nxt, *stacked, light_direction, filter, **lookup)
+            w = _blend_weight(gbuffer.view_depth, shadows.index, shadows.splits, blend)
+            vis = np.where(band, (1 - w) * vis + w * vis_next, vis).astype(np.float32)
+    return vis
+
+
+def _check_blend(blend: float) -> None:
+    if not 0.0 <= blend <= 0.5:
+        raise ValueError(f"blend must be in [0, 0.5] of a partition, got {blend}")
+
+
+def _blend_weight(view_depth, index, splits, blend) -> np.ndarray:
+    """0 before the band at the end of each partition, rising to 1 at its far split."""
+    c = np.clip(index.astype(np.int64), 0, len(splits) - 2)
+    near, far = splits[c], splits[c + 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (view_depth - (far - blend * (far - near))) / (blend * (far - near))
+    return np.clip(np.nan_to_num(t, nan=0.0), 0.0, 1.0)
+
+
+def _blend_band(view_depth, index, splits, blend) -> np.ndarray:
+    """(H, W) int8: the next cascade for pixels in a blend band, -1 elsewhere."""
+    _check_blend(blend)
+    last = len(splits) - 2
+    band = (index >= 0) & (index < last) & (_blend_weight(view_depth, index, splits, blend) > 0)
+    return np.where(band, index.astype(np.int64) + 1, -1).astype(np.int8)

@@ -1,0 +1,188 @@
+"""Shadow-map lookups: the hard depth comparison, its biases, and percentage-closer filtering.
+
+A shadow map stores, per texel, the window depth of the surface nearest to the light. A
+visible point ``p`` (from the G-buffer) is lit when it is not farther from the light than
+that surface:
+
+    lit(p) = [ d(p) - bias <= D(texel(p)) ]
+
+with ``d(p)`` its window depth in the light's orthographic view. Because the map is
+sampled at texel centres, a surface compares against a slightly different depth than its
+own and shadows itself in stripes ("shadow acne"). Three biases push the comparison apart:
+
+* **constant**: subtract ``b_c`` (in window-depth units) from ``d(p)``;
+* **slope-scaled**: subtract ``b_s * tan(theta) * texel / depth_range``, where ``theta`` is
+  the angle between the normal and the light: a surface seen at a grazing angle changes
+  depth fastest across one texel (Williams 1978; the ``glPolygonOffset`` idea);
+* **normal offset**: look up ``p + b_n * texel * n`` instead of ``p`` (Holbert, "Normal
+  Offset Shadows", 2011), which moves the sample off its own surface.
+
+Too much bias detaches shadows from their casters ("peter panning"); lesson 03 shows both.
+
+**PCF** (Reeves, Salesin and Cook, "Rendering Antialiased Shadows with Depth Maps",
+SIGGRAPH 1987) averages the binary comparison over texels around ``texel(p)``: a box of
+(2r + 1)^2 texels, or a Poisson disk of ``taps`` points of radius ``r`` texels (a fixed,
+seeded pattern, rotated per pixel when ``rotate=True``). The result is a visibility in
+[0, 1] with soft, anti-aliased edges; filtering the comparisons is correct, filtering the
+depths would not be (that is what VSM and MSM are for).
+
+Texel coordinates: the light's clip space maps to the map like the camera's to the screen
+(``col = (x_ndc + 1)/2 S``, ``row = (1 - y_ndc)/2 S``). Points outside the map are lit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+FILTERS = ("hard", "pcf")
+KERNELS = ("box", "poisson")
+
+
+@dataclass(frozen=True)
+class Bias:
+    """Depth-comparison biases: ``constant`` in window depth, ``slope`` and ``normal`` in
+    texels (see the module docstring)."""
+
+    constant: float = 0.0
+    slope: float = 1.5
+    normal: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("constant", "slope", "normal"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"bias {name} must be a finite number >= 0, got {value}")
+
+
+def poisson_disk(taps: int, seed: int = 0) -> np.ndarray:
+    """``taps`` points in the unit disk, at least about ``0.7 / sqrt(taps)`` apart.
+
+    Dart throwing with a seeded generator (same seed, same pattern); the first point is
+    the centre so that one tap degenerates to the hard comparison.
+    """
+    if not 1 <= taps <= 256:
+        raise ValueError(f"taps must be between 1 and 256, got {taps}")
+    rng = np.random.default_rng(seed)
+    points = [np.zeros(2)]
+    spacing = 0.7 / np.sqrt(taps)
+    while len(points) < taps:
+        for _ in range(1000):
+            r, a = np.sqrt(rng.random()), 2 * np.pi * rng.random()
+            q = np.array([r * np.cos(a), r * np.sin(a)])
+            if min(np.linalg.norm(q - p) for p in points) >= spacing:
+                break
+        points.append(q)  # the best effort after 1000 darts is accepted
+        spacing *= 0.999
+    return np.array(points)
+
+
+def kernel_offsets(filter: str, kernel: str = "box", radius: float = 1.0, taps: int = 16,
+                   seed: int = 0) -> np.ndarray:  # fmt: skip
+    """The (K, 2) texel offsets a filter samples: (0, 0) for "hard"."""
+    if filter not in FILTERS:
+        raise ValueError(f"filter must be one of {', '.join(FILTERS)}, got {filter!r}")
+    if filter == "hard":
+        return np.zeros((1, 2))
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    if not (np.isfinite(radius) and 0 <= radius <= 32):
+        raise ValueError(f"radius must be in [0, 32] texels, got {radius}")
+    if kernel == "box":
+        r = int(round(radius))
+        grid = np.arange(-r, r + 1, dtype=np.float64)
+        return np.stack(np.meshgrid(grid, grid), -1).reshape(-1, 2)
+    return poisson_disk(taps, seed) * radius
+
+
+@njit(cache=True, inline="always")
+def _texel(m, x, y, z, size):
+    """Continuous texel coordinates (col, row) and window depth of a world point."""
+    cx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z + m[0, 3]
+    cy = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z + m[1, 3]
+    cz = m[2, 0] * x + m[2, 1] * y + m[2, 2] * z + m[2, 3]
+    cw = m[3, 0] * x + m[3, 1] * y + m[3, 2] * z + m[3, 3]
+    return (cx / cw + 1.0) * 0.5 * size, (1.0 - cy / cw) * 0.5 * size, (cz / cw + 1.0) * 0.5
+
+
+@njit(cache=True, parallel=True)
+def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range, to_light,
+            offsets, rotate, seed, bias_c, bias_s, bias_n, out):  # fmt: skip
+    height, width = cascade.shape
+    size = maps.shape[1]
+    n_taps = offsets.shape[0]
+    for row in prange(height):
+        for col in range(width):
+            c = cascade[row, col]
+            if c < 0:
+                out[row, col] = np.nan
+                continue
+            nx, ny, nz = normal[row, col, 0], normal[row, col, 1], normal[row, col, 2]
+            cos_t = min(max(nx * to_light[0] + ny * to_light[1] + nz * to_light[2], 0.0), 1.0)
+            if cos_t <= 0.0:  # facing away from the light: in its own shadow
+                out[row, col] = 0.0
+                continue
+            k = bias_n * texel_world[c]
+            px = position[row, col, 0] + k * nx
+            py = position[row, col, 1] + k * ny
+            pz = position[row, col, 2] + k * nz
+            u, v, d = _texel(matrices[c], px, py, pz, size)
+            tan_t = min(np.sqrt(1.0 - cos_t * cos_t) / max(cos_t, 1e-6), 100.0)
+            d -= bias_c + bias_s * tan_t * texel_world[c] / depth_range[c]
+            ca, sa = 1.0, 0.0
+            if rotate:  # a per-pixel rotation of the pattern, hashed from the pixel
+                h = (row * 73856093) ^ (col * 19349663) ^ (seed * 83492791)
+                angle = (h % 6283) * 0.001
+                ca, sa = np.cos(angle), np.sin(angle)
+            lit = 0.0
+            for t in range(n_taps):
+                du = ca * offsets[t, 0] - sa * offsets[t, 1]
+                dv = sa * offsets[t, 0] + ca * offsets[t, 1]
+                i = int(np.floor(v + dv))
+                j = int(np.floor(u + du))
+                if i < 0 or j < 0 or i >= size or j >= size or d <= maps[c, i, j]:
+                    lit += 1.0
+            out[row, col] = lit / n_taps
+
+
+def shadow_visibility(
+    position: np.ndarray,
+    normal: np.ndarray,
+    cascade: np.ndarray,
+    matrices: np.ndarray,
+    maps: np.ndarray,
+    texel_world: np.ndarray,
+    depth_range: np.ndarray,
+    light_direction: np.ndarray,
+    filter: str = "pcf",
+    kernel: str = "poisson",
+    radius: float = 1.5,
+    taps: int = 16,
+    bias: Bias | None = None,
+    rotate: bool = True,
+    seed: int = 0,
+) -> np.ndarray:
+    """Light visibility (H, W) float32 in [0, 1] of G-buffer points; NaN where cascade < 0.
+
+    ``matrices`` (C, 4, 4) world -> light clip per cascade, ``maps`` (C, S, S) their window
+    depths, ``texel_world`` (C,) the texel size in world units, ``depth_range`` (C,) the
+    world extent of each light frustum along the light (for the slope bias).
+    """
+    bias = Bias() if bias is None else bias
+    offsets = kernel_offsets(filter, kernel, radius, taps, seed)
+    maps = np.ascontiguousarray(maps, dtype=np.float32)
+    if maps.ndim != 3 or maps.shape[1] != maps.shape[2]:
+        raise ValueError(f"maps must be (C, S, S) square shadow maps, got shape {maps.shape}")
+    to_light = -np.asarray(light_direction, dtype=np.float64)
+    to_light = to_light / np.linalg.norm(to_light)
+    out = np.empty(cascade.shape, np.float32)
+    _lookup(
+        np.ascontiguousarray(position, np.float32), np.ascontiguousarray(normal, np.float32),
+        np.ascontiguousarray(cascade, np.int8), np.ascontiguousarray(matrices, np.float64),
+        maps, np.asarray(texel_world, np.float64), np.asarray(depth_range, np.float64),
+        to_light, offsets, rotate and filter != "hard", seed, bias.constant, bias.slope,
+        bias.normal, out,
+    )  # fmt: skip
+    return out
