@@ -3,7 +3,16 @@
 See README.md for a tour and ``lessons/`` for step-through tutorials.
 """
 
-from softrice import images, transforms
+from softrice import (
+    cascades,
+    images,
+    lightspace,
+    pcf,
+    reduce,
+    reference,
+    splits,
+    transforms,
+)
 from softrice.gbuffer import GBuffer, build_gbuffer
 from softrice.pipeline import Frame, render
 from softrice.raster import RasterResult, coverage_count, rasterize
@@ -19,13 +28,19 @@ __all__ = [
     "RasterResult",
     "Scene",
     "build_gbuffer",
+    "cascades",
     "builtin_scene",
     "builtin_scenes",
     "coverage_count",
     "images",
+    "lightspace",
     "load_scene",
+    "pcf",
     "rasterize",
+    "reduce",
+    "reference",
     "render",
+    "splits",
     "transforms",
 ]
 __version__ = "0.1.0"

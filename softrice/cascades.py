@@ -214,10 +214,11 @@ class CascadeSet:
         """(matrices (C,4,4), maps (C,S,S), texel_world (C,), depth_range (C,)) for lookups."""
         size = self.cascades[0].size
         empty = np.ones((size, size), np.float32)
-        maps = np.stack([empty if c.depth is None else c.depth for c in self.cascades])
-        matrices = np.stack([c.matrix for c in self.cascades])
-        texel = np.array([c.texel_world for c in self.cascades])
-        depth_range = np.array([c.depth_range for c in self.cascades])
+        # skipped cascades serve no pixel: a placeholder map and matrix keep the indices
+        maps = np.stack([empty if c.skipped else c.depth for c in self.cascades])
+        matrices = np.stack([np.eye(4) if c.skipped else c.matrix for c in self.cascades])
+        texel = np.array([1.0 if c.skipped else c.texel_world for c in self.cascades])
+        depth_range = np.array([1.0 if c.skipped else c.depth_range for c in self.cascades])
         return matrices, maps, texel, depth_range
 
 

@@ -1,0 +1,218 @@
+"""Cascaded shadow maps: frusta contain their samples and casters, culling, the schemes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import softrice as sr
+from softrice import cascades as C
+from softrice import transforms
+from softrice.reference import ray_traced_visibility, visibility_disagreement
+from softrice.scenes import primitives
+
+
+def _clip_of(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    clip = transforms.to_clip(points, matrix)
+    return clip[:, :3] / clip[:, 3:]
+
+
+@pytest.fixture(scope="module")
+def sushi():
+    scene = sr.builtin_scene("sushi-bar")
+    frame = sr.render(scene, 320, 180, shadow_filter=None)
+    return scene, frame.gbuffer
+
+
+@pytest.mark.parametrize("partition", C.PARTITIONS)
+def test_every_visible_sample_is_inside_its_cascade(sushi, partition):
+    scene, g = sushi
+    shadows = C.build_cascades(scene, g, 320 / 180, partition, 4, 256)
+    assert np.all((shadows.index >= 0) == g.mask)
+    for c in shadows.cascades:
+        sel = shadows.index == c.index
+        if c.skipped:
+            assert not sel.any()
+            continue
+        ndc = _clip_of(g.position[sel].astype(np.float64), c.matrix)
+        assert np.all(np.abs(ndc) <= 1.0 + 1e-6), (partition, c.index)
+
+
+def test_sdsm_boxes_are_tight_around_their_samples(sushi):
+    scene, g = sushi
+    shadows = C.build_cascades(scene, g, 320 / 180, "sdsm", 4, 256, pad_texels=0.0)
+    points = C._apply(shadows.light_view, g.position.astype(np.float64).reshape(-1, 3))
+    index = shadows.index.reshape(-1)
+    for c in shadows.cascades:
+        p = points[index == c.index]
+        width = np.max(p[:, :2].max(0) - p[:, :2].min(0))
+        # the square box's larger side is exactly the samples' larger extent
+        assert c.hi[0] - c.lo[0] == pytest.approx(width, rel=1e-6)
+        assert c.lo[2] <= p[:, 2].min() + 1e-3
+
+
+def test_cascades_follow_the_splits_and_cull_casters(sushi):
+    scene, g = sushi
+    shadows = C.build_cascades(scene, g, 320 / 180, "sdsm", 4, 256)
+    assert np.all(np.diff(shadows.splits) > 0)
+    m = scene.merged().triangle_count
+    casters = [c.casters.size for c in shadows.cascades]
+    assert casters[0] < m // 4  # the nearest cascade sees a small part of the bar
+    assert all(0 < n <= m for n in casters)
+    vd = g.view_depth
+    for c in shadows.cascades:
+        sel = shadows.index == c.index
+        assert np.all(vd[sel] >= c.near * (1 - 1e-6)) and np.all(vd[sel] <= c.far * (1 + 1e-6))
+
+
+def _ground_and_casters(caster_z: float):
+    """A plane seen from a camera at the origin looking down -z, a sun from behind the
+    camera, and a box at z = caster_z (positive: behind the camera, out of view)."""
+    ground = primitives.plane(size=60.0, subdivisions=6)
+    box = primitives.box((2.0, 2.0, 2.0)).transformed(
+        np.array([[1, 0, 0, 0], [0, 1, 0, 3.0], [0, 0, 1, caster_z], [0, 0, 0, 1.0]])
+    )
+    camera = sr.Camera.look_at((0.0, 2.0, 0.0), (0.0, 0.0, -10.0), near=0.1, far=60.0)
+    light = sr.DirectionalLight((0.0, -0.6, -1.0))  # travels toward -z, away from camera
+    return sr.Scene(meshes=[ground, box], camera=camera, light=light, name="offscreen caster")
+
+
+@pytest.mark.parametrize("partition", C.PARTITIONS)
+def test_a_caster_outside_the_camera_view_still_casts(partition):
+    scene = _ground_and_casters(caster_z=3.0)
+    frame = sr.render(scene, 160, 100, partition=partition, cascades=2, shadow_size=512,
+                      shadow_filter="hard")  # fmt: skip
+    g = frame.gbuffer
+    # the box is behind the camera: not a single pixel of it is visible
+    assert not np.any(g.mesh == 1)
+    ref = ray_traced_visibility(scene, g)
+    assert np.nanmean(ref == 0) > 0.02  # its shadow lies on the visible ground
+    shadowed = ref == 0
+    assert np.mean(frame.visibility[shadowed] == 0) > 0.95
+    assert visibility_disagreement(frame.visibility, ref) < 0.01
+    # and it is inside the frustum of the cascade it shadows
+    box_corners = np.asarray(scene.meshes[1].positions)
+    near_cascade = frame.shadows.cascades[0]
+    ndc = _clip_of(box_corners, near_cascade.matrix)
+    assert ndc[:, 2].min() >= -1.0 - 1e-9  # not cut off by the pulled-back near plane
+
+
+def test_empty_partitions_are_skipped():
+    # a plane near the camera and a wall far away, nothing in between: with log splits
+    # over [z_min, z_max] some middle partitions get no sample
+    near_plane = primitives.plane(size=(4.0, 4.0)).transformed(np.diag([1.0, 1, 1, 1]))
+    wall = primitives.box((40.0, 40.0, 1.0)).transformed(
+        np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -900.0], [0, 0, 0, 1.0]])
+    )
+    camera = sr.Camera.look_at((0.0, 1.5, 1.5), (0.0, 0.0, -20.0), near=0.1, far=1000.0)
+    scene = sr.Scene([near_plane, wall], camera, sr.DirectionalLight((-0.3, -1.0, -0.2)))
+    frame = sr.render(scene, 160, 100, partition="sdsm", cascades=6, shadow_size=128,
+                      shadow_filter="hard")  # fmt: skip
+    skipped = [c for c in frame.shadows.cascades if c.skipped]
+    assert skipped, "some partition between the plane and the wall has no sample"
+    assert all(c.depth is None and c.casters.size == 0 for c in skipped)
+    used = set(np.unique(frame.cascade[frame.cascade >= 0]))
+    assert used.isdisjoint({c.index for c in skipped})
+
+
+def test_sheared_light_space_flattens_the_ground():
+    basis = sr.lightspace.light_basis((-0.4, -1.0, -0.3), (0.0, -0.3, -1.0))
+    shear = C.shear_matrix(basis)
+    view = C.light_view_matrix(basis, shear)
+    rng = np.random.default_rng(0)
+    ground = np.column_stack([rng.uniform(-50, 50, 200), np.zeros(200), rng.uniform(-50, 50, 200)])
+    z = C._apply(view, ground)[:, 2]
+    assert np.ptp(z) < 1e-9  # the plane y = 0 is a plane of constant z'
+    # x and y are the unsheared light space; z' - z depends on x and y only, so points on
+    # one light ray (same x, y) keep their depth order
+    plain = C._apply(C.light_view_matrix(basis), ground)
+    np.testing.assert_allclose(C._apply(view, ground)[:, :2], plain[:, :2])
+    ray = np.array([0.0, 0.0, 0.0]) - np.outer(np.linspace(0, 5, 6), basis[2])
+    zs = C._apply(view, ray)[:, 2]
+    assert np.all(np.diff(zs) < 0)
+
+
+def test_sheared_sdsm_shrinks_the_depth_range_of_the_sushi_bar(sushi):
+    scene, g = sushi
+    plain = C.build_cascades(scene, g, 320 / 180, "sdsm", 4, 256)
+    sheared = C.build_cascades(scene, g, 320 / 180, "sheared-sdsm", 4, 256)
+    for a, b in zip(plain.cascades, sheared.cascades, strict=True):
+        assert b.depth_range <= a.depth_range * 1.01
+
+
+def test_stabilized_pssm_is_square_and_snapped():
+    scene = sr.builtin_scene("sushi-bar")
+    g = sr.render(scene, 160, 90, shadow_filter=None).gbuffer
+    shadows = C.build_cascades(scene, g, 16 / 9, "pssm", 3, 256, stabilize=True)
+    for c in shadows.cascades:
+        texel = (c.hi[0] - c.lo[0]) / c.size
+        assert c.hi[1] - c.lo[1] == pytest.approx(c.hi[0] - c.lo[0])
+        assert np.allclose(np.round(c.lo[:2] / texel), c.lo[:2] / texel, atol=1e-6)
+
+
+def test_blend_band_fades_between_cascades(sushi):
+    scene, g = sushi
+    shadows = C.build_cascades(scene, g, 320 / 180, "sdsm", 3, 256, blend=0.2)
+    band = C._blend_band(g.view_depth, shadows.index, shadows.splits, 0.2)
+    assert band.any()
+    # a band pixel lies inside the next cascade's box too
+    for c in shadows.cascades[1:]:
+        sel = band == c.index
+        if sel.any():
+            ndc = _clip_of(g.position[sel].astype(np.float64), c.matrix)
+            assert np.all(np.abs(ndc[:, :2]) <= 1.0 + 1e-6)
+    vis = C.cascade_visibility(g, shadows, scene.light.direction, "hard", blend=0.2)
+    assert np.all((vis[g.mask] >= 0) & (vis[g.mask] <= 1))
+
+
+def test_texel_density_of_an_orthographic_view_is_analytic():
+    # camera and light both look straight down on a plane: one shadow-map texel covers
+    # (box / S)^2 m^2 and one pixel (view / W)^2 m^2, so texels per pixel is their ratio
+    ground = primitives.plane(size=20.0, subdivisions=2)
+    camera = sr.Camera.look_at((0.0, 10.0, 0.0), (0.0, 0.0, 0.0), up=(0, 0, -1), fov_y=30.0,
+                               near=1.0, far=30.0)  # fmt: skip
+    scene = sr.Scene([ground], camera, sr.DirectionalLight((0.0, -1.0, 0.0)))
+    frame = sr.render(scene, 120, 120, cascades=1, shadow_size=256, shadow_filter="hard")
+    c = frame.shadows.cascades[0]
+    density = C.texel_density(frame.gbuffer, frame.shadows)
+    pixel = 2 * 10.0 * np.tan(np.radians(15.0)) / 120  # metres per pixel at the plane
+    expected = (pixel / c.texel_world) ** 2
+    assert np.nanmedian(density) == pytest.approx(expected, rel=0.02)
+
+
+def test_sdsm_beats_pssm_on_the_sushi_bar():
+    # the issue's benchmark: 1280x720, 4 cascades of 1024^2, hard shadows
+    scene = sr.builtin_scene("sushi-bar")
+    frame = sr.render(scene, 1280, 720, shadow_filter=None)
+    g = frame.gbuffer
+    ref = ray_traced_visibility(scene, g)
+    error = {}
+    for partition in ("pssm", "sdsm"):
+        shadows = C.build_cascades(scene, g, 1280 / 720, partition, 4, 1024)
+        vis = C.cascade_visibility(g, shadows, scene.light.direction, "hard")
+        error[partition] = visibility_disagreement(vis, ref)
+    print(f"disagreement with ground truth: PSSM {error['pssm']:.2%}, SDSM {error['sdsm']:.2%}")
+    assert error["sdsm"] < error["pssm"]
+    assert error["sdsm"] < 0.05
+
+
+def test_bad_options_raise(sushi):
+    scene, g = sushi
+    with pytest.raises(ValueError, match="partition"):
+        C.build_cascades(scene, g, 1.0, "cascaded")
+    with pytest.raises(ValueError, match="splits"):
+        C.build_cascades(scene, g, 1.0, "sdsm", splits="quadratic")
+    with pytest.raises(ValueError, match="blend"):
+        C.build_cascades(scene, g, 1.0, "sdsm", blend=0.9)
+
+
+def test_nothing_visible_gives_no_cascades():
+    scene = sr.builtin_scene("plane")
+    away = dataclasses.replace(
+        scene, camera=sr.Camera.look_at((0, 5, 0), (0, 10, 0), up=(0, 0, 1), near=0.1, far=50)
+    )
+    frame = sr.render(away, 32, 32, shadow_filter="hard")
+    assert frame.shadows.cascades == [] and np.all(frame.cascade == -1)
+    assert np.all(np.isnan(frame.visibility))

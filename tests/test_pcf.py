@@ -1,0 +1,106 @@
+"""Shadow-map lookups: hard comparison, biases and PCF, against ground truth and analytics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import softrice as sr
+from softrice import pcf
+from softrice.cascades import build_cascades, cascade_visibility
+from softrice.reference import ray_traced_visibility, visibility_disagreement
+from softrice.scenes import primitives
+
+
+def _box_scene(light=(0.0, -1.0, 0.0)):
+    ground = primitives.plane(size=12.0, subdivisions=4)
+    box = primitives.box(1.0).transformed(
+        np.array([[1, 0, 0, 0], [0, 1, 0, 1.5], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    )
+    camera = sr.Camera.look_at((0.0, 7.0, 4.0), (0.0, 0.0, 0.0), near=0.5, far=30.0)
+    return sr.Scene([ground, box], camera, sr.DirectionalLight(light), name="floating box")
+
+
+@pytest.fixture(scope="module")
+def box_frame():
+    scene = _box_scene()
+    g = sr.render(scene, 160, 120, shadow_filter=None).gbuffer
+    shadows = build_cascades(scene, g, 160 / 120, "sdsm", 1, 512)
+    return scene, g, shadows, ray_traced_visibility(scene, g)
+
+
+def test_hard_shadow_matches_the_ray_traced_footprint(box_frame):
+    scene, g, shadows, ref = box_frame
+    vis = cascade_visibility(g, shadows, scene.light.direction, "hard")
+    assert set(np.unique(vis[g.mask])) <= {0.0, 1.0}
+    assert visibility_disagreement(vis, ref) < 0.005
+    on_ground = g.mask & (g.position[..., 1] < 1e-3)
+    under = on_ground & (np.abs(g.position[..., 0]) < 0.4) & (np.abs(g.position[..., 2]) < 0.4)
+    assert under.sum() > 20 and np.all(vis[under] == 0)  # analytic: the box's footprint
+
+
+def test_pcf_softens_only_the_edge(box_frame):
+    scene, g, shadows, ref = box_frame
+    hard = cascade_visibility(g, shadows, scene.light.direction, "hard")
+    for kernel in ("box", "poisson"):
+        soft = cascade_visibility(g, shadows, scene.light.direction, "pcf", kernel=kernel,
+                                  radius=2.0)  # fmt: skip
+        values = soft[g.mask]
+        assert np.all((values >= 0) & (values <= 1))
+        partial = (values > 0) & (values < 1)
+        assert partial.any()  # a penumbra-like band at the edge
+        # far from the edge (4 texels of 512 over the box ~ 0.1 m) PCF equals hard
+        pos = g.position
+        far_from_edge = g.mask & (
+            (np.maximum(np.abs(pos[..., 0]), np.abs(pos[..., 2])) < 0.35)
+            | (np.maximum(np.abs(pos[..., 0]), np.abs(pos[..., 2])) > 0.75)
+        ) & (pos[..., 1] < 1e-3)  # fmt: skip
+        np.testing.assert_array_equal(soft[far_from_edge], hard[far_from_edge])
+
+
+def test_zero_bias_shows_acne_and_the_default_bias_removes_it():
+    scene = _box_scene(light=(0.75, -0.25, 0.1))  # a grazing sun
+    g = sr.render(scene, 160, 120, shadow_filter=None).gbuffer
+    shadows = build_cascades(scene, g, 160 / 120, "sdsm", 1, 256)
+    ref = ray_traced_visibility(scene, g)
+    lit_ground = g.mask & (ref == 1) & (g.position[..., 1] < 1e-3)
+    args = (g, shadows, scene.light.direction, "hard")
+    no_bias = cascade_visibility(*args, bias=pcf.Bias(0.0, 0.0, 0.0))
+    default = cascade_visibility(*args)
+    acne = np.mean(no_bias[lit_ground] == 0)
+    assert acne > 0.05  # self-shadowing stripes on a lit plane
+    assert np.mean(default[lit_ground] == 0) < 0.1 * acne
+
+
+def test_surfaces_facing_away_are_dark_and_empty_is_nan(box_frame):
+    scene, g, shadows, _ = box_frame
+    vis = cascade_visibility(g, shadows, scene.light.direction, "pcf")
+    away = g.mask & (g.normal @ scene.light.to_light <= 0)
+    assert np.all(vis[away] == 0)
+    assert np.all(np.isnan(vis[~g.mask]))
+
+
+def test_poisson_disk_is_deterministic_and_spread():
+    a, b = pcf.poisson_disk(16, seed=3), pcf.poisson_disk(16, seed=3)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, pcf.poisson_disk(16, seed=4))
+    assert np.all(np.linalg.norm(a, axis=1) <= 1.0)
+    d = np.linalg.norm(a[:, None] - a[None], axis=-1) + np.eye(16) * 9
+    assert d.min() > 0.1
+    np.testing.assert_array_equal(a[0], [0.0, 0.0])
+
+
+def test_kernel_offsets():
+    np.testing.assert_array_equal(pcf.kernel_offsets("hard"), [[0.0, 0.0]])
+    box = pcf.kernel_offsets("pcf", "box", radius=1)
+    assert box.shape == (9, 2) and set(map(tuple, box)) == {
+        (x, y) for x in (-1.0, 0.0, 1.0) for y in (-1.0, 0.0, 1.0)
+    }
+    with pytest.raises(ValueError, match="filter"):
+        pcf.kernel_offsets("vsm-ish")
+    with pytest.raises(ValueError, match="kernel"):
+        pcf.kernel_offsets("pcf", "gauss")
+    with pytest.raises(ValueError, match="radius"):
+        pcf.kernel_offsets("pcf", "box", radius=-1)
+    with pytest.raises(ValueError, match="bias"):
+        pcf.Bias(constant=np.nan)
