@@ -381,7 +381,13 @@ def ids_to_rgb(ids: ArrayLike, *, background: ArrayLike = BACKGROUND) -> np.ndar
     if not np.issubdtype(a.dtype, np.integer):
         raise ValueError(f"ids must be an integer array (-1 = empty), got dtype {a.dtype}")
     empty = a < 0
-    u = np.where(empty, 0, a).astype(np.uint64)
+    ids_unique, inverse = np.unique(np.where(empty, 0, a), return_inverse=True)
+    rgb = _id_colours(ids_unique.astype(np.uint64))[inverse.reshape(a.shape)]
+    return _paint(rgb, empty, background, "background")
+
+
+def _id_colours(u: np.ndarray) -> np.ndarray:
+    """The colour of each (non-negative) id in ``u``: computed once per distinct id."""
     z = _splitmix64(u)
     scale = 1.0 / 65535.0
     jitter = (z & np.uint64(0xFFFF)).astype(np.float64) * scale - 0.5
@@ -389,8 +395,7 @@ def ids_to_rgb(ids: ArrayLike, *, background: ArrayLike = BACKGROUND) -> np.ndar
     val = 0.75 + 0.25 * ((z >> np.uint64(32)) & np.uint64(0xFFFF)).astype(np.float64) * scale
     hue = ((u * _GOLDEN64) >> np.uint64(11)).astype(np.float64) * 2.0**-53
     hue = (hue + 0.16 * jitter) % 1.0
-    rgb = _hsv_to_rgb(hue, sat, val)
-    return _paint(rgb, empty, background, "background")
+    return _hsv_to_rgb(hue, sat, val)
 
 
 def _hex(codes: str) -> np.ndarray:

@@ -92,7 +92,10 @@ class Frame:
         out = prepare_output_dir(out_dir)
         views = self.views()
         paths = [images.write_png(out / f"{name}.png", view) for name, view in views.items()]
-        sheet = images.contact_sheet(list(views.values()), list(views), columns=4)
+        # tiles of at most 640 pixels across keep the sheet quick to write and to open
+        step = max(1, -(-self.gbuffer.shape[1] // 640))
+        tiles = [v[::step, ::step] for v in views.values()]
+        sheet = images.contact_sheet(tiles, list(views), columns=4)
         paths.append(images.write_png(out / "contact_sheet.png", sheet))
         paths.append(_write_json(out / "frame.json", self.summary()))
         return paths
