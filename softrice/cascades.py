@@ -6,8 +6,9 @@ light frustum is fitted is what the schemes differ in (seed slides 2.3–2.10):
 
 * **PSSM** (Zhang et al., "Parallel-Split Shadow Maps", VRCIA 2006): the frustum bounds the
   *view-frustum slice* between two split distances, whatever is visible in it. With
-  ``stabilize=True`` it bounds the slice's bounding sphere instead and snaps its origin to
-  whole texels, so the map does not shimmer when the camera turns or moves.
+  ``stabilize=True`` it bounds the slice's bounding sphere instead (the same size however
+  the camera turns), in a light basis that does not follow the camera, and snaps its
+  corner to whole texels, so the map does not shimmer when the camera moves or turns.
 * **SDSM** (Lauritzen, Salvi and Lefohn, "Sample Distribution Shadow Maps", I3D 2011): the
   frustum bounds the light-space AABB of the partition's *visible samples*, found by a
   reduction over the G-buffer (``reduce.py``); partitions without samples get no map.
@@ -125,13 +126,25 @@ def slice_corners(camera, aspect: float, near: float, far: float) -> np.ndarray:
 def pssm_box(corners_light: np.ndarray, size: int, stabilize: bool) -> tuple[np.ndarray, ...]:
     """x/y box of a view-frustum slice (given in light space); z from the corners."""
     lo, hi = corners_light.min(axis=0), corners_light.max(axis=0)
-    if stabilize:  # a sphere does not change size as the slice rotates; snap to texels
-        centre = 0.5 * (lo + hi)
+    if stabilize:
+        # A sphere about the corners' centroid has the same radius however the slice is
+        # turned (an AABB does not); build_cascades snaps its corner to whole texels.
+        centre = corners_light.mean(axis=0)
         radius = float(np.max(np.linalg.norm(corners_light - centre, axis=1)))
-        texel = 2.0 * radius / size
-        centre[:2] = np.floor(centre[:2] / texel) * texel
         lo[:2], hi[:2] = centre[:2] - radius, centre[:2] + radius
     return lo, hi
+
+
+def fixed_light_basis(light_direction: np.ndarray) -> np.ndarray:
+    """A light basis that does not follow the camera, for stabilised PSSM: x is the world
+    axis most perpendicular to the light, projected. (The seed's basis turns with the
+    camera's forward, and a turning texel grid shimmers whatever else is snapped.)"""
+    from softrice.lightspace import light_basis
+
+    d = np.asarray(light_direction, dtype=np.float64)
+    axes = np.eye(3)
+    k = int(np.argmin(np.abs(axes @ d)))
+    return light_basis(d, axes[k], axes[(k + 1) % 3])
 
 
 def pad_box(lo: np.ndarray, hi: np.ndarray, size: int, texels: float) -> tuple[np.ndarray, ...]:
@@ -290,7 +303,10 @@ def build_cascades(
     timings: dict[str, float] = {}
     t = time.perf_counter()
     camera, geometry = scene.camera, scene.merged()
-    basis = light_basis(scene.light.direction, camera.forward, camera.up)
+    if partition == "pssm" and stabilize:
+        basis = fixed_light_basis(scene.light.direction)
+    else:
+        basis = light_basis(scene.light.direction, camera.forward, camera.up)
     shear = shear_matrix(basis) if partition == "sheared-sdsm" else None
     view = light_view_matrix(basis, shear)
     points = _apply(view, geometry.positions)

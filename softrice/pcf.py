@@ -46,9 +46,11 @@ class Bias:
     """Depth-comparison biases: ``constant`` in window depth, ``slope`` and ``normal`` in
     texels (see the module docstring)."""
 
+    # Defaults chosen by measurement on the sushi bar (SDSM, 4 x 1024^2, hard, 960x540):
+    # disagreement with ray-cast truth 1.22 % (slope 1.5 / normal 1.0: 2.16 %).
     constant: float = 0.0
-    slope: float = 1.5
-    normal: float = 1.0
+    slope: float = 1.0
+    normal: float = 0.25
 
     def __post_init__(self) -> None:
         for name in ("constant", "slope", "normal"):

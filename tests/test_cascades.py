@@ -216,3 +216,30 @@ def test_nothing_visible_gives_no_cascades():
     frame = sr.render(away, 32, 32, shadow_filter="hard")
     assert frame.shadows.cascades == [] and np.all(frame.cascade == -1)
     assert np.all(np.isnan(frame.visibility))
+
+
+@pytest.mark.parametrize("motion", ["turn", "slide"])
+def test_stabilized_pssm_does_not_shimmer(motion):
+    # the surface points stay fixed; only the cascades follow a slightly moved camera
+    scene = sr.builtin_scene("sushi-bar")
+    g = sr.render(scene, 240, 135, shadow_filter=None).gbuffer
+    cam = scene.camera
+    if motion == "turn":
+        a = np.radians(0.1)
+        turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        moved = sr.Camera.look_at(cam.eye, cam.eye + turn @ (cam.target - cam.eye), cam.up,
+                                  cam.fov_y, cam.near, cam.far)  # fmt: skip
+    else:
+        step = np.array([0.02, 0.0, 0.0])
+        moved = sr.Camera.look_at(cam.eye + step, cam.target + step, cam.up, cam.fov_y,
+                                  cam.near, cam.far)  # fmt: skip
+    changed = {}
+    for stabilize in (False, True):
+        vis = []
+        for camera in (cam, moved):
+            s = dataclasses.replace(scene, camera=camera)
+            shadows = C.build_cascades(s, g, 16 / 9, "pssm", 4, 512, stabilize=stabilize)
+            vis.append(C.cascade_visibility(g, shadows, scene.light.direction, "hard"))
+        changed[stabilize] = int(np.sum((vis[0] != vis[1]) & g.mask))
+    assert changed[False] > 100  # the unstabilised grid moves and edges crawl
+    assert changed[True] <= changed[False] // 50
