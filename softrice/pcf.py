@@ -11,13 +11,17 @@ sampled at texel centres, a surface compares against a slightly different depth 
 own and shadows itself in stripes ("shadow acne"). Three biases push the comparison apart:
 
 * **constant**: subtract ``b_c`` (in window-depth units) from ``d(p)``;
-* **slope-scaled**: subtract ``b_s * tan(theta) * texel / depth_range``, where ``theta`` is
-  the angle between the normal and the light: a surface seen at a grazing angle changes
-  depth fastest across one texel (Williams 1978; the ``glPolygonOffset`` idea);
+* **slope-scaled**: subtract ``b_s * slope * texel / depth_range``, where ``slope`` is how
+  fast the surface's light-space depth changes per unit across the map: ``tan(theta)``
+  for the angle ``theta`` between normal and light (a surface at a grazing angle changes
+  depth fastest across one texel; Williams 1978, the ``glPolygonOffset`` idea), and the
+  gradient of the sheared depth ``z'`` for sheared SDSM;
 * **normal offset**: look up ``p + b_n * texel * n`` instead of ``p`` (Holbert, "Normal
   Offset Shadows", 2011), which moves the sample off its own surface.
 
 Too much bias detaches shadows from their casters ("peter panning"); lesson 03 shows both.
+PCF taps lie up to ``reach`` texels from the centre, where a sloped receiver lies
+``reach * slope`` texels deeper, so the slope bias grows to ``(b_s + reach) * slope``.
 
 **PCF** (Reeves, Salesin and Cook, "Rendering Antialiased Shadows with Depth Maps",
 SIGGRAPH 1987) averages the binary comparison over texels around ``texel(p)``: a box of
@@ -109,12 +113,33 @@ def _texel(m, x, y, z, size):
     return (cx / cw + 1.0) * 0.5 * size, (1.0 - cy / cw) * 0.5 * size, (cz / cw + 1.0) * 0.5
 
 
+@njit(cache=True, inline="always")
+def _depth_slope(basis, shear, nx, ny, nz):
+    """|grad z'| of a surface with world normal n, in light-space depth per unit of x, y.
+
+    With n in light space (z toward the light) the surface is z = -(n_x x + n_y y)/n_z + c;
+    light-space depth ``z' = z + s_x x + s_y y`` (s = 0 without a shear) changes by
+    ``(s_x - n_x/n_z, s_y - n_y/n_z)`` per unit step; without a shear that is tan(theta).
+    """
+    lx = basis[0, 0] * nx + basis[0, 1] * ny + basis[0, 2] * nz
+    ly = basis[1, 0] * nx + basis[1, 1] * ny + basis[1, 2] * nz
+    lz = basis[2, 0] * nx + basis[2, 1] * ny + basis[2, 2] * nz
+    lz = max(lz, 1e-6)
+    return min(np.sqrt((shear[0] - lx / lz) ** 2 + (shear[1] - ly / lz) ** 2), 100.0)
+
+
 @njit(cache=True, parallel=True)
 def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range, to_light,
-            offsets, rotate, seed, bias_c, bias_s, bias_n, out):  # fmt: skip
+            basis, shear, offsets, rotate, seed, bias_c, bias_s, bias_n, reach_bias,
+            out):  # fmt: skip
     height, width = cascade.shape
     size = maps.shape[1]
     n_taps = offsets.shape[0]
+    reach = 0.0  # the farthest tap from the centre, in texels
+    for t in range(n_taps):
+        reach = max(reach, np.sqrt(offsets[t, 0] ** 2 + offsets[t, 1] ** 2))
+    if not reach_bias:
+        reach = 0.0
     for row in prange(height):
         for col in range(width):
             c = cascade[row, col]
@@ -131,8 +156,9 @@ def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range,
             py = position[row, col, 1] + k * ny
             pz = position[row, col, 2] + k * nz
             u, v, d = _texel(matrices[c], px, py, pz, size)
-            tan_t = min(np.sqrt(1.0 - cos_t * cos_t) / max(cos_t, 1e-6), 100.0)
-            d -= bias_c + bias_s * tan_t * texel_world[c] / depth_range[c]
+            slope = _depth_slope(basis, shear, nx, ny, nz)
+            # a tap `reach` texels away sees a sloped receiver `reach * slope` texels deeper
+            d -= bias_c + (bias_s + reach) * slope * texel_world[c] / depth_range[c]
             ca, sa = 1.0, 0.0
             if rotate:  # a per-pixel rotation of the pattern, hashed from the pixel
                 h = (row * 73856093) ^ (col * 19349663) ^ (seed * 83492791)
@@ -165,12 +191,19 @@ def shadow_visibility(
     bias: Bias | None = None,
     rotate: bool = True,
     seed: int = 0,
+    basis: np.ndarray | None = None,
+    shear: tuple[float, float] = (0.0, 0.0),
+    reach_bias: bool = True,
 ) -> np.ndarray:
     """Light visibility (H, W) float32 in [0, 1] of G-buffer points; NaN where cascade < 0.
 
     ``matrices`` (C, 4, 4) world -> light clip per cascade, ``maps`` (C, S, S) their window
     depths, ``texel_world`` (C,) the texel size in world units, ``depth_range`` (C,) the
-    world extent of each light frustum along the light (for the slope bias).
+    world extent of each light frustum along the light (for the slope bias). ``basis``
+    (3x3, rows x, y, z of light space, z toward the light) and ``shear`` (s_x, s_y) let the
+    slope bias measure the slope in sheared light space; without them it is tan(theta).
+    ``reach_bias=False`` does not grow the slope bias by the kernel's reach (lesson 03 uses
+    it to show the acne a wide kernel brings back).
     """
     bias = Bias() if bias is None else bias
     offsets = kernel_offsets(filter, kernel, radius, taps, seed)
@@ -179,12 +212,18 @@ def shadow_visibility(
         raise ValueError(f"maps must be (C, S, S) square shadow maps, got shape {maps.shape}")
     to_light = -np.asarray(light_direction, dtype=np.float64)
     to_light = to_light / np.linalg.norm(to_light)
+    if basis is None:  # any basis with z toward the light gives tan(theta)
+        helper = np.eye(3)[int(np.argmin(np.abs(to_light)))]
+        x = np.cross(helper, to_light)
+        x /= np.linalg.norm(x)
+        basis = np.stack([x, np.cross(to_light, x), to_light])
     out = np.empty(cascade.shape, np.float32)
     _lookup(
         np.ascontiguousarray(position, np.float32), np.ascontiguousarray(normal, np.float32),
         np.ascontiguousarray(cascade, np.int8), np.ascontiguousarray(matrices, np.float64),
         maps, np.asarray(texel_world, np.float64), np.asarray(depth_range, np.float64),
-        to_light, offsets, rotate and filter != "hard", seed, bias.constant, bias.slope,
-        bias.normal, out,
+        to_light, np.ascontiguousarray(basis, np.float64), np.asarray(shear, np.float64),
+        offsets, rotate and filter != "hard", seed, bias.constant, bias.slope, bias.normal,
+        reach_bias, out,
     )  # fmt: skip
     return out

@@ -104,3 +104,34 @@ def test_kernel_offsets():
         pcf.kernel_offsets("pcf", "box", radius=-1)
     with pytest.raises(ValueError, match="bias"):
         pcf.Bias(constant=np.nan)
+
+
+def test_slope_bias_uses_the_slope_of_sheared_depth():
+    from softrice.cascades import shear_matrix
+    from softrice.lightspace import light_basis
+
+    basis = light_basis((-0.4, -1.0, -0.3), (0.0, -0.2, -1.0))
+    cos_t = basis[2] @ np.array([0.0, 1.0, 0.0])
+    no_shear = pcf._depth_slope(basis, np.zeros(2), 0.0, 1.0, 0.0)
+    assert no_shear == pytest.approx(np.sqrt(1 - cos_t**2) / cos_t)  # tan(theta)
+    s = shear_matrix(basis)
+    shear = np.array([s[2, 0], s[2, 1]])
+    assert pcf._depth_slope(basis, shear, 0.0, 1.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+    wall = pcf._depth_slope(basis, shear, 1.0, 0.0, 0.0)  # a wall facing +x
+    assert wall > pcf._depth_slope(basis, np.zeros(2), 1.0, 0.0, 0.0)
+
+
+def test_pcf_does_not_darken_lit_surfaces_away_from_edges():
+    # taps away from the centre sample a sloped receiver deeper: the slope bias must grow
+    # with the kernel's reach, or lit ground far from any shadow comes out grey
+    from softrice.reference import shadow_edge_mask
+
+    scene = sr.builtin_scene("box-on-plane")
+    g = sr.render(scene, 200, 120, shadow_filter=None).gbuffer
+    ref = ray_traced_visibility(scene, g)
+    shadows = build_cascades(scene, g, 200 / 120, "sdsm", 2, 512)
+    lit = (ref == 1) & ~shadow_edge_mask(ref, 6)
+    for kernel, radius in (("poisson", 1.5), ("box", 2.0), ("poisson", 3.0)):
+        vis = cascade_visibility(g, shadows, scene.light.direction, "pcf", kernel=kernel,
+                                 radius=radius)  # fmt: skip
+        assert np.mean(vis[lit] < 1.0) < 0.005, (kernel, radius)
