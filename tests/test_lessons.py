@@ -218,3 +218,369 @@ def test_02_checker_differs_between_the_two_interpolations(tmp_path, no_tty):
     bad = m.checker(m.interpolate(bary, r.triangle, geo.faces, geo.positions), period)
     both = ~np.isnan(good) & ~np.isnan(bad)
     assert 0.02 < np.mean(good[both] != bad[both]) < 0.5
+
+
+# ---------------------------------------------------------------------------------------------
+# lessons 05 (PSSM) and 06 (SDSM reduction)
+
+
+def _shadow_lesson_state(stem: str, shadow_size: int = 64):
+    """The lesson's State on box-on-plane at 160 x 90 with its G-buffer filled in."""
+    m = lesson(stem)
+    scene = sr.builtin_scene("box-on-plane")
+    state = m.State(scene, 160, 90, shadow_size)
+    state.gbuffer = sr.render(scene, 160, 90, shadow_filter=None).gbuffer
+    return m, state
+
+
+def test_05_practical_splits_lie_between_uniform_and_log():
+    from softrice import splits
+
+    t = lesson("05_pssm").split_table(0.05, 215.0, 4)
+    np.testing.assert_array_equal(t[0.0], splits.uniform_splits(0.05, 215.0, 4))
+    np.testing.assert_array_equal(t[1.0], splits.log_splits(0.05, 215.0, 4))
+    assert np.all(t[1.0][1:-1] < t[0.5][1:-1]) and np.all(t[0.5][1:-1] < t[0.0][1:-1])
+
+
+def test_05_pixel_shares_cover_every_pixel():
+    m, s = _shadow_lesson_state("05_pssm")
+    cam = s.scene.camera
+    for c in m.split_table(cam.near, cam.far, 4).values():
+        shares = m.pixel_shares(s.gbuffer.view_depth, c)
+        assert shares.shape == (4,) and abs(shares.sum() - 1.0) < 1e-12
+
+
+def test_05_more_cascades_give_more_texels_per_pixel():
+    from softrice import cascades
+
+    m, s = _shadow_lesson_state("05_pssm")
+    one = m.density_stats(cascades.texel_density(s.gbuffer, m.build(s, 1)))
+    four = m.density_stats(cascades.texel_density(s.gbuffer, m.build(s, 4, 0.5)))
+    assert four[1] > 5 * one[1]  # median texels per pixel
+
+
+def test_05_seen_from_its_own_camera_changes_nothing():
+    m, s = _shadow_lesson_state("05_pssm")
+    g = m.seen_from(s.gbuffer, s.scene.camera)
+    np.testing.assert_allclose(g.view_depth, s.gbuffer.view_depth, rtol=1e-5, atol=1e-6)
+
+
+def test_05_stabilize_stops_the_flicker_of_a_sliding_camera():
+    m, s = _shadow_lesson_state("05_pssm")
+    path = m.camera_path(s.scene, "move")
+    moving, _ = m.flicker(s, path, stabilize=False)
+    stable, _ = m.flicker(s, path, stabilize=True)
+    assert sum(int(c.sum()) for c in moving) > 0
+    assert sum(int(c.sum()) for c in stable) == 0
+
+
+def test_06_empty_fractions():
+    m = lesson("06_sdsm_reduction")
+    linear, log = m.empty_fractions(1.0, 100.0, 1.0, 10.0)
+    assert abs(linear - (1 - 9 / 99)) < 1e-12 and abs(log - 0.5) < 1e-12
+
+
+def test_06_every_pyramid_level_keeps_z_min_and_z_max():
+    from softrice import reduce
+
+    _, s = _shadow_lesson_state("06_sdsm_reduction")
+    levels = reduce.minmax_pyramid(s.gbuffer.view_depth)
+    z_min, z_max = np.nanmin(s.gbuffer.view_depth), np.nanmax(s.gbuffer.view_depth)
+    assert levels[-1].shape == (1, 1)
+    for level in levels:
+        assert np.nanmin(level.min) == z_min and np.nanmax(level.max) == z_max
+
+
+def test_06_boxes_hold_their_samples_and_maps_hold_their_boxes():
+    from softrice import reduce, splits
+
+    m, s = _shadow_lesson_state("06_sdsm_reduction")
+    s.z_min, s.z_max = reduce.depth_bounds(s.gbuffer.view_depth)
+    c = splits.sdsm_log_splits(s.z_min, s.z_max, 4)
+    part = m.partition_of_pixels(s.gbuffer.view_depth, c)
+    assert np.array_equal(part >= 0, s.gbuffer.mask)  # every sample has a partition
+    points, _ = m.light_samples(s)
+    lo, hi, count = reduce.partition_bounds(points, part, 4)
+    assert m.matches_numpy(points, part, lo, hi) and count.sum() == s.gbuffer.mask.sum()
+    for k, (a, b, sq_lo, sq_hi) in enumerate(m.map_boxes(lo, hi, count, s.shadow_size)):
+        if count[k]:
+            assert np.all(sq_lo[:2] <= a[:2]) and np.all(b[:2] <= sq_hi[:2])
+            edge = sq_hi[:2] - sq_lo[:2]
+            assert abs(edge[0] - edge[1]) < 1e-9 * edge.max()
+
+
+def test_06_sdsm_gives_more_texels_per_pixel_than_pssm():
+    m, s = _shadow_lesson_state("06_sdsm_reduction")
+    pssm = m.rendered(s, None, partition="pssm")
+    sdsm = m.rendered(s, None, partition="sdsm")
+    assert sdsm.median_density > 1.5 * pssm.median_density
+    assert sdsm.disagreement <= pssm.disagreement
+
+
+# ---------------------------------------------------------------------------------------------
+# lessons 03 (shadow map) and 04 (light space)
+
+
+def _shadow_map_state(width=160, height=90, shadow=128, small=64):
+    """Lesson 03's state on the box-on-plane scene, after its first step's render."""
+    m = lesson("03_shadow_map")
+    s = m.State(sr.builtin_scene("box-on-plane"), width, height, shadow, small, 0.15, 0)
+    s.frame = sr.render(s.scene, width, height, cascades=1, shadow_size=shadow,
+                        shadow_filter="hard")  # fmt: skip
+    return m, s
+
+
+def test_03_hard_comparison_by_hand_is_softrices():
+    from softrice.pcf import Bias
+
+    m, s = _shadow_map_state()
+    g, light = s.frame.gbuffer, s.scene.light.direction
+    for bias in (Bias(), Bias(0.0, 0.0, 0.0), Bias(constant=0.02), Bias(normal=4.0, slope=0.0)):
+        hand = m.lookup_by_hand(g, s.cascade, light, bias)["lit"]
+        soft = m.visibility(g, s.frame.shadows, light, bias)
+        assert np.array_equal(hand[g.mask], soft[g.mask]), bias
+    assert np.array_equal(m.lookup_by_hand(g, s.cascade, light, Bias())["lit"][g.mask],
+                          s.frame.visibility[g.mask])  # fmt: skip
+
+
+def test_03_no_bias_shows_acne_the_default_bias_removes_it():
+    from softrice.pcf import Bias
+
+    m = lesson("03_shadow_map")
+    plane, frame = m.acne_frame(160, 90, 64)
+    g = frame.gbuffer
+    assert 0.3 < np.mean(frame.visibility[g.mask] < 0.5) < 0.7  # about half: acne
+    default = m.visibility(g, frame.shadows, plane.light.direction, Bias())
+    assert np.all(default[g.mask] == 1.0)
+
+
+def test_03_too_much_constant_bias_detaches_the_wall_shadow():
+    m, s = _shadow_map_state(320, 180, 512)
+    scene, frame, results, truth = m.peter_results(s)
+    wall = m.distance_from_wall(frame.gbuffer, scene.light.direction)
+    leak = {name: m.leak_by_band(v, truth, wall) for name, v in results.items()}
+    default, constant, normal = leak.values()
+    assert constant[0] > 0.9 and constant[1] > 0.9  # the gap at the wall's foot
+    assert default[0] < 0.1 and normal[0] < 0.1  # the contact stays dark
+    assert normal[-1] > default[-1] + 0.1  # the normal offset shortens the shadow instead
+    gap = m.gap_width(results[list(results)[1]], truth, wall)
+    assert abs(gap - m.expected_gap(s.peter_bias, frame.shadows.cascades[0])[1]) < 0.03
+
+
+def test_03_pcf_reaching_past_the_bias_margin_brings_acne_back():
+    """On the bare plane every darkened pixel is acne: kernels whose reach fits in the default
+    bias's room stay clean, wider ones do not, and growing the slope by the reach fixes all."""
+    m, s = _shadow_map_state()
+    acne, room = m.plane_acne(s), m.plane_room(s)
+    for name, *entry in m.PCF_SETTINGS:
+        default, grown = acne[name]
+        assert grown == 0, name
+        if m.reach(entry) < room - 0.1:
+            assert default == 0, name
+        elif m.reach(entry) > room + 0.3:
+            assert default > 0.05, name
+    assert acne["hard"] == (0, 0)
+
+
+def test_03_best_window_finds_the_densest_window():
+    m = lesson("03_shadow_map")
+    mask = np.zeros((20, 30), bool)
+    mask[12:16, 20:26] = True
+    mask[0, 0] = True
+    assert m.best_window(mask, 4, 6) == (12, 20)
+    assert m.best_window(np.ones((5, 5), bool), 2, 2, lowest=True) == (3, 3)
+
+
+def test_04_the_slides_two_rotations_are_light_basis():
+    m = lesson("04_light_space")
+    for name in ("box-on-plane", "sphere", "plane"):
+        scene = sr.builtin_scene(name)
+        r1, r2 = m.two_rotations(scene.light.direction, scene.camera.forward)
+        r = m.seed_basis(scene.light.direction, scene.camera)
+        np.testing.assert_allclose(r2 @ r1, r, atol=1e-12)
+        assert (r @ scene.camera.forward)[0] > 0
+
+
+def test_04_the_view_runs_to_the_right_in_the_light_picture():
+    m = lesson("04_light_space")
+    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 200)
+    s.basis = m.seed_basis(s.light, s.scene.camera)
+    lc = m.scene_canvas(s, s.basis)
+    cam = s.scene.camera
+    a, b = lc.px(s.basis @ cam.position), lc.px(s.basis @ (cam.position + cam.forward))
+    assert b[0] - a[0] > 0 and abs(b[1] - a[1]) < 1e-9
+    n = m.naive_basis(s.light)
+    np.testing.assert_allclose(n @ n.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(n @ s.light, [0, 0, -1], atol=1e-12)
+    assert np.linalg.det(n) == pytest.approx(1.0)
+
+
+def test_04_extreme_points_give_the_same_boxes_on_the_turn_grid():
+    m = lesson("04_light_space")
+    xy = np.random.default_rng(1).normal(size=(5000, 2)) * [3.0, 1.0]
+    few = m.extreme_points(xy)
+    assert len(few) < 400
+    for t in np.radians(np.arange(0.0, 180.0, 7.0)):
+        rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+        full, reduced = m.footprint_box(xy @ rot), m.footprint_box(few @ rot)
+        np.testing.assert_allclose(full, reduced, atol=1e-12)
+
+
+def test_04_the_fallback_turns_smoothly_where_the_naive_rule_flips():
+    m = lesson("04_light_space")
+    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 200)
+    camera = m.along_light_camera(s.scene, s.light)
+    r = m.seed_basis(s.light, camera)
+    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(r[0], m.flat_up(camera, s.light), atol=1e-12)
+    turns = {name: m.max_turn(xs) for name, (_, xs) in m.sweeps(s, camera).items()}
+    assert turns["softrice, sideways"] < 3.0  # 0.02 deg steps, about 70 deg per deg
+    assert turns["naive, sideways"] > 170 and turns["naive, up-down"] > 170
+    assert turns["softrice, up-down"] > 170  # the documented, unavoidable jump
+
+
+# ---------------------------------------------------------------------------------------------
+# lessons 07 (PSSM vs SDSM frusta) and 08 (sheared SDSM)
+
+
+@functools.cache
+def _frusta_state():
+    """Lesson 07's State on box-on-plane at 160 x 90, 64^2 maps, both frames rendered."""
+    m = lesson("07_sdsm_tight_frusta")
+    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 4, 64, "hard", 200)
+    m.render_frames(s)
+    return m, s
+
+
+def test_07_sdsm_boxes_hold_their_samples_and_pssm_boxes_their_slices():
+    from softrice.cascades import slice_corners
+    from softrice.lightspace import to_light_space
+
+    m, s = _frusta_state()
+    points = s.samples()
+    sdsm = s.frames["sdsm"].shadows
+    for c in sdsm.cascades:
+        inside = points[sdsm.index == c.index]
+        if c.skipped:
+            assert len(inside) == 0
+            continue
+        assert np.all(inside >= c.lo - 1e-4) and np.all(inside <= c.hi + 1e-4)
+    pssm = s.frames["pssm"].shadows
+    for c in pssm.cascades:
+        if c.skipped:
+            continue
+        corners = to_light_space(slice_corners(s.scene.camera, 16 / 9, c.near, c.far),
+                                 s.light_view)  # fmt: skip
+        assert np.all(corners[:, :2] >= c.lo[:2] - 1e-6)
+        assert np.all(corners[:, :2] <= c.hi[:2] + 1e-6)
+    # the tight boxes are the smaller ones: SDSM's first box is smaller than PSSM's first
+    assert m.area(sdsm.cascades[0].lo, sdsm.cascades[0].hi) < m.area(
+        pssm.cascades[0].lo, pssm.cascades[0].hi
+    )
+
+
+def test_07_culling_changes_the_time_never_the_map():
+    m, s = _frusta_state()
+    faces = s.geometry.faces
+    for scheme in m.SCHEMES:
+        for c in s.frames[scheme].shadows.cascades:
+            if c.skipped:
+                continue
+            _, culled = m.time_map(s, c, faces[c.casters], repeats=1)
+            _, everything = m.time_map(s, c, faces, repeats=1)
+            np.testing.assert_array_equal(culled, c.depth)
+            np.testing.assert_array_equal(everything, c.depth)
+
+
+def test_07_window_maps_its_corners_to_the_picture_corners():
+    m = lesson("07_sdsm_tight_frusta")
+    w = m.window_around((0.0, 0.0), (4.0, 2.0), 200, margin=0.0)
+    assert (w.width, w.height) == (200, 100)
+    np.testing.assert_allclose(w.to_pixels([[0.0, 0.0], [4.0, 2.0]]), [[0, 100], [200, 0]])
+
+
+def test_07_error_picture_marks_leaks_red_and_false_shadows_blue():
+    m = lesson("07_sdsm_tight_frusta")
+    vis = np.array([[1.0, 0.0, 1.0, 0.0, np.nan]])
+    ref = np.array([[1.0, 0.0, 0.0, 1.0, np.nan]])
+    out = m.error_picture(vis, ref)
+    np.testing.assert_allclose(out[0, 2], (1.0, 0.15, 0.1))  # lit, truly shadowed
+    np.testing.assert_allclose(out[0, 3], (0.15, 0.4, 1.0))  # shadowed, truly lit
+    assert out[0, 0, 0] > out[0, 1, 0]  # agreement: lit lighter than shadowed
+
+
+@functools.cache
+def _shear_state():
+    """Lesson 08's State on box-on-plane at 160 x 90, 64^2 maps, frame and cascades built."""
+    m = lesson("08_sheared_sdsm")
+    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 4, 64, [25.0, 90.0], [8], 320)
+    m.render_frame(s)
+    return m, s
+
+
+@pytest.mark.parametrize("scheme", ["sdsm", "sheared-sdsm"])
+def test_08_hard_lookup_is_softrices_hard_lookup(scheme):
+    from softrice.cascades import cascade_visibility
+
+    m, s = _shear_state()
+    for elevation in (25.0, 63.4):
+        scene = m.with_sun(s.scene, elevation)
+        d = scene.light.direction
+        shadows = m.build_cascades(scene, s.gbuffer, s.aspect, scheme, 4, 64)
+        for bias in (m.SMALL_BIAS, m.DEFAULT_BIAS, sr.pcf.Bias(1e-3, 0.0, 0.0)):
+            ours = m.hard_lookup(s.gbuffer, shadows, d, bias,
+                                 shear_aware=scheme == "sheared-sdsm")  # fmt: skip
+            theirs = cascade_visibility(s.gbuffer, shadows, d, "hard", bias=bias)
+            np.testing.assert_array_equal(ours, theirs)
+
+
+def test_08_shear_makes_depth_height_over_sin_elevation():
+    from softrice.lightspace import to_light_space
+
+    m, s = _shear_state()
+    for elevation in (10.0, 25.0, 63.4):
+        scene = m.with_sun(s.scene, elevation)
+        sh = m.build_cascades(scene, s.gbuffer, s.aspect, "sheared-sdsm", 2, 32)
+        p = np.array([[1.0, 0.0, 2.0], [-3.0, 0.0, 0.5], [0.5, 1.0, -1.0], [2.0, 2.5, 1.0]])
+        z = to_light_space(p, sh.light_view)[:, 2]
+        np.testing.assert_allclose(z, p[:, 1] / np.sin(np.radians(elevation)), atol=1e-9)
+        assert abs(m.elevation_of(scene.light.direction) - elevation) < 1e-9
+
+
+def test_08_shear_aware_slope_is_zero_on_the_ground_and_the_plain_slope_without_shear():
+    m, s = _shear_state()
+    scene = m.with_sun(s.scene, 25.0)
+    to_light = -scene.light.direction
+    normals = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
+    sheared = m.build_cascades(scene, s.gbuffer, s.aspect, "sheared-sdsm", 1, 32)
+    plain = m.build_cascades(scene, s.gbuffer, s.aspect, "sdsm", 1, 32)
+    tan_sheared, _ = m.depth_slope(normals, sheared, to_light, True)
+    assert abs(tan_sheared[0]) < 1e-9  # the ground is flat in z'
+    tan_plain, _ = m.depth_slope(normals, plain, to_light, True)
+    tan_world, _ = m.depth_slope(normals, plain, to_light, False)
+    np.testing.assert_allclose(tan_plain, tan_world, rtol=1e-9)  # no shear: same slope
+    # a wall facing the sun is 1 / sin^2(e) times steeper in z' than in z
+    wall = np.array([[to_light[0], 0.0, to_light[2]]]) / np.hypot(to_light[0], to_light[2])
+    steep, _ = m.depth_slope(wall, sheared, to_light, True)
+    flat, _ = m.depth_slope(wall, plain, to_light, False)
+    ratio = steep / flat
+    np.testing.assert_allclose(ratio, 1 / np.sin(np.radians(25.0)) ** 2, rtol=1e-9)
+
+
+def test_08_quantise_rounds_to_steps_and_keeps_empty_texels():
+    m = lesson("08_sheared_sdsm")
+    maps = np.array([[[0.1, 0.5, 1.0, 0.999]]], np.float32)
+    q = m.quantise(maps, 4)
+    np.testing.assert_array_equal(q, np.array([[[0.125, 0.5, 1.0, 1.0]]], np.float32))
+    assert m.quantise(maps, None) is maps
+
+
+def test_08_the_shear_is_the_identity_with_the_sun_overhead():
+    m, s = _shear_state()
+    scene = m.with_sun(s.scene, 90.0)
+    np.testing.assert_array_equal(scene.light.direction, [0.0, -1.0, 0.0])
+    a, b = (m.build_cascades(scene, s.gbuffer, s.aspect, k, 4, 64) for k in m.SCHEMES)
+    for ca, cb in zip(a.cascades, b.cascades, strict=True):
+        assert ca.depth_range == cb.depth_range
+        if ca.depth is not None:
+            np.testing.assert_array_equal(ca.depth, cb.depth)
