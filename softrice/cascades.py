@@ -15,8 +15,11 @@ light frustum is fitted is what the schemes differ in (seed slides 2.3–2.10):
 * **Sheared SDSM** (seed slide 2.10, "immature"; softrice's reading): light space is sheared
   by ``z' = z + s_x x + s_y y`` so that the ground plane becomes a plane of constant ``z'``.
   x and y are unchanged, so every texel still looks along the light and the depth order
-  along each light ray is kept, but a flat, inclined scene occupies a thin slab of ``z'``:
-  the depth range, and with it the depth quantisation and slope bias, shrinks.
+  along each light ray is kept, but the ground occupies a thin slab of ``z'`` (``z'`` is a
+  height above the ground, over the sine of the sun's elevation). Measured in lesson 08:
+  the depth range of far cascades shrinks at medium and high sun, which saves about one
+  bit of depth precision; at low sun tall casters and sun-facing walls stretch ``z'`` and
+  it loses. The slope bias uses the slope of ``z'`` (``pcf.py``).
 
 In every scheme the near plane is pulled back toward the light to include every caster
 that can shadow the partition: triangles are culled per cascade by their light-space box
@@ -223,6 +226,12 @@ class CascadeSet:
     light_view: np.ndarray
     timings: dict[str, float]
 
+    @property
+    def shear(self) -> tuple[float, float]:
+        """(s_x, s_y) of the light-space shear ``z' = z + s_x x + s_y y`` (0 without)."""
+        s = self.light_view[:3, :3] @ self.basis.T
+        return float(s[2, 0]), float(s[2, 1])
+
     def stacked(self) -> tuple[np.ndarray, ...]:
         """(matrices (C,4,4), maps (C,S,S), texel_world (C,), depth_range (C,)) for lookups."""
         size = self.cascades[0].size
@@ -404,6 +413,8 @@ def cascade_visibility(
         return np.where(mask, 1.0, np.nan).astype(np.float32)
     stacked = shadows.stacked()
     args = (gbuffer.position, gbuffer.normal)
+    lookup.setdefault("basis", shadows.basis)
+    lookup.setdefault("shear", shadows.shear)
     vis = shadow_visibility(*args, shadows.index, *stacked, light_direction, filter, **lookup)
     if blend > 0.0 and len(shadows.cascades) > 1:
         nxt = _blend_band(gbuffer.view_depth, shadows.index, shadows.splits, blend)
