@@ -1,0 +1,191 @@
+"""Shared pieces of the benchmarks: workloads, timing statistics, memory and worker plumbing.
+
+A *workload* is a pair of arrays ``clip`` (N, 4) float64 and ``faces`` (M, 3) int64: the
+clip-space positions a renderer rasterizes. Both renderers get exactly the same arrays
+(the parent process builds them once and saves them as ``.npy``; the workers load them).
+
+This module imports neither softrice nor Numba at the top, so that a llvmpipe worker's memory
+is Mesa's alone. Workers are fresh Python processes, one per (renderer, workload), so that
+the peak resident set size (``VmHWM``, see :func:`peak_rss_mb`) is that one row's. They write
+their results as JSON to a file (stdout stays free for warnings from Numba or Mesa).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+# Icosphere subdivision level per row name; 20 * 4**s triangles.
+SPHERES = {"sphere-20k": 5, "sphere-80k": 6, "sphere-330k": 7, "sphere-1.3m": 8}
+ROWS = [*SPHERES, "sushi-bar"]
+QUICK_ROWS = ["sphere-20k", "sphere-80k", "sphere-330k", "sushi-bar"]
+
+
+def available_threads() -> int:
+    """CPUs this process may run on (what ``nproc`` prints)."""
+    return len(os.sched_getaffinity(0))
+
+
+# --- workloads -----------------------------------------------------------------------------
+
+
+def sphere_workload(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """A unit icosphere seen orthographically down -z, filling ~70 % of the square target."""
+    import trimesh
+
+    from softrice import transforms
+
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
+    view = transforms.look_at((0.3, 0.4, 3.0), (0.0, 0.0, 0.0))
+    proj = transforms.orthographic(-1.05, 1.05, -1.05, 1.05, 1.0, 5.0)
+    clip = transforms.to_clip(np.asarray(mesh.vertices, dtype=np.float64), proj @ view)
+    return clip, np.asarray(mesh.faces, dtype=np.int64)
+
+
+def light_basis_up(direction: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """An ``up`` for :func:`look_at` that lays the long side of the box [lo, hi] along x.
+
+    The principal axis of the 8 box corners, projected onto the plane across the light, becomes
+    light-space x, so a long scene (the sushi bar is 40x longer than wide) fills the fitted
+    shadow map instead of crossing it on a diagonal.
+    """
+    corners = np.array(
+        [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])]
+    )
+    flat = corners - np.outer(corners @ direction, direction)
+    flat -= flat.mean(axis=0)
+    axis = np.linalg.eigh(flat.T @ flat)[1][:, -1]
+    x = axis - np.dot(axis, direction) * direction
+    if np.linalg.norm(x) < 1e-9:  # a cube seen along its diagonal: any x will do
+        x = np.cross(direction, [1.0, 0.0, 0.0] if abs(direction[0]) < 0.9 else [0.0, 1.0, 0.0])
+    return np.cross(x / np.linalg.norm(x), direction)
+
+
+def light_view_projection(positions: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Orthographic light matrix fitted to the bounds of ``positions``, as for a shadow map."""
+    from softrice import transforms
+
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    centre, radius = (lo + hi) / 2.0, float(np.linalg.norm(hi - lo)) / 2.0 + 1e-6
+    up = light_basis_up(d, lo, hi)
+    view = transforms.look_at(centre - 2.0 * radius * d, centre, up)
+    v = transforms.to_clip(positions, view)[:, :3]
+    vlo, vhi = v.min(axis=0), v.max(axis=0)
+    pad = 1e-3 * (vhi - vlo).max()
+    near, far = -vhi[2] - pad, -vlo[2] + pad
+    proj = transforms.orthographic(vlo[0], vhi[0], vlo[1], vhi[1], near, far)
+    return proj @ view
+
+
+def scene_workload(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A built-in scene rendered from its light, with an orthographic fit to its bounds."""
+    import softrice
+    from softrice import transforms
+
+    scene = softrice.builtin_scene(name)
+    merged = scene.merged()
+    positions = np.asarray(merged.positions, dtype=np.float64)
+    matrix = light_view_projection(positions, scene.light.direction)
+    return transforms.to_clip(positions, matrix), np.asarray(merged.faces, dtype=np.int64)
+
+
+def tiny_workload() -> tuple[np.ndarray, np.ndarray]:
+    """One triangle over the lower half of the target (warms a renderer up)."""
+    clip = np.array([[-1.0, -1.0, 0.0, 1.0], [1.0, -1.0, 0.0, 1.0], [0.0, 1.0, 0.0, 1.0]])
+    return clip, np.array([[0, 1, 2]], dtype=np.int64)
+
+
+def build_workload(row: str) -> tuple[np.ndarray, np.ndarray]:
+    """The clip positions and faces of one benchmark row."""
+    if row in SPHERES:
+        return sphere_workload(SPHERES[row])
+    return scene_workload(row)
+
+
+def save_workload(row: str, directory: Path) -> Path:
+    """Build ``row`` and store it as ``<row>.clip.npy`` / ``<row>.faces.npy``; returns the stem."""
+    stem = directory / row
+    clip, faces = build_workload(row)
+    np.save(f"{stem}.clip.npy", clip)
+    np.save(f"{stem}.faces.npy", faces)
+    return stem
+
+
+def load_workload(stem: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    return np.load(f"{stem}.clip.npy"), np.load(f"{stem}.faces.npy")
+
+
+# --- timing and memory ---------------------------------------------------------------------
+
+
+def time_reps(fn: Callable[[], object], reps: int, warmup: int = 1) -> list[float]:
+    """Wall-clock seconds of ``reps`` calls of ``fn`` after ``warmup`` untimed calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def summarize(times: list[float]) -> dict[str, float]:
+    """Median, min and max of a list of seconds."""
+    return {"median": statistics.median(times), "min": min(times), "max": max(times)}
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far, in MiB.
+
+    Linux's ``VmHWM`` (``/proc/self/status``) when available: ``getrusage().ru_maxrss`` of a
+    freshly exec'd worker is at least the RSS its parent had when it forked (the high-water
+    mark survives ``fork`` + ``exec``), so it would count the parent's workload arrays.
+    """
+    status = Path("/proc/self/status")
+    if status.exists():
+        for line in status.read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def thread_count(prefix: str) -> int:
+    """Threads of this process whose name starts with ``prefix`` (llvmpipe's: "llvmpipe-")."""
+    names = [Path(f"/proc/self/task/{t}/comm").read_text() for t in os.listdir("/proc/self/task")]
+    return sum(name.startswith(prefix) for name in names)
+
+
+# --- worker plumbing -----------------------------------------------------------------------
+
+
+def run_worker(script: Path, args: list[str], env: dict[str, str], timeout: float) -> dict:
+    """Run ``script --worker ...`` in a fresh interpreter; return its JSON result.
+
+    On failure the result is ``{"error": "..."}`` with the tail of stderr.
+    """
+    out = Path(env["SOFTRICE_BENCH_TMP"]) / f"result-{time.monotonic_ns()}.json"
+    cmd = [sys.executable, str(script), *args, "--result", str(out)]
+    try:
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"timed out after {timeout:.0f} s"}
+    if proc.returncode != 0 or not out.exists():
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:]
+        return {"error": " | ".join(tail) or f"exit code {proc.returncode}"}
+    return json.loads(out.read_text())
+
+
+def write_result(path: str, result: dict) -> None:
+    Path(path).write_text(json.dumps(result))
