@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from _lesson import Lesson, parser, pixel_centres, run
+from _lesson import Lesson, parser, pixel_centres, run, scene_by_name, shrink
 
 import softrice as sr
 from softrice import images
@@ -396,15 +396,6 @@ def step_gbuffer(lesson: Lesson, s: State) -> None:
 # step 5: shading and the contact sheet
 
 
-def shrink(image: np.ndarray, max_width: int) -> np.ndarray:
-    """Box-filter ``image`` by the smallest whole factor that makes it <= max_width wide."""
-    k = -(-image.shape[1] // max_width)
-    if k <= 1:
-        return image
-    h, w = image.shape[0] // k * k, image.shape[1] // k * k
-    return image[:h, :w].reshape(h // k, k, w // k, k, -1).mean(axis=(1, 3))
-
-
 def step_shading(lesson: Lesson, s: State) -> None:
     t0 = time.perf_counter()
     linear = shade(s.gbuffer, s.scene.light)
@@ -455,13 +446,6 @@ INTRO = """
 """
 
 
-def load(name: str, seed: int) -> sr.Scene:
-    """A built-in scene by name, or a TOML scene / mesh file by path."""
-    if name in sr.builtin_scenes():
-        return sr.builtin_scene(name, seed=seed)
-    return sr.load_scene(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__, width=960, height=540)
     p.add_argument(
@@ -471,7 +455,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     try:
-        scene = load(args.scene, args.seed)
+        scene = scene_by_name(args.scene, args.seed)
     except (ValueError, FileNotFoundError) as e:
         print(f"lesson 02: {e}", file=sys.stderr)
         return 2

@@ -31,7 +31,17 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from _lesson import Lesson, draw_polyline, draw_text, parser, positive_int, run, zoom
+from _lesson import (
+    Lesson,
+    bias_text,
+    draw_polyline,
+    draw_text,
+    parser,
+    positive_int,
+    run,
+    scene_by_name,
+    zoom,
+)
 
 import softrice as sr
 from softrice import images, reference, transforms
@@ -394,10 +404,6 @@ def grazing_scene(scene: sr.Scene, elevation_deg: float) -> sr.Scene:
     direction = np.cos(e) * horizontal + np.array([0.0, -np.sin(e), 0.0])
     light = dataclasses.replace(scene.light, direction=direction)
     return dataclasses.replace(scene, light=light, name=f"{scene.name}, sun {elevation_deg:g} deg")
-
-
-def bias_text(b: Bias) -> str:
-    return f"Bias(constant={b.constant:g}, slope={b.slope:g}, normal={b.normal:g})"
 
 
 def margin_texels(b: Bias, cascade, cos_t: float) -> float:
@@ -807,13 +813,6 @@ INTRO = """
 """
 
 
-def load(name: str, seed: int) -> sr.Scene:
-    """A built-in scene by name, or a TOML scene / mesh file by path."""
-    if name in sr.builtin_scenes():
-        return sr.builtin_scene(name, seed=seed)
-    return sr.load_scene(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__, width=960, height=540)
     p.add_argument(
@@ -845,7 +844,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--shadow-size and --small-size must be 16 .. 8192 texels")
         if not 0 < args.peter_bias < 10:
             raise ValueError(f"--peter-bias must be in (0, 10) metres, got {args.peter_bias}")
-        scene = load(args.scene, args.seed)
+        scene = scene_by_name(args.scene, args.seed)
     except (ValueError, FileNotFoundError) as e:
         print(f"lesson 03: {e}", file=sys.stderr)
         return 2

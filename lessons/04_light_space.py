@@ -32,7 +32,7 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-from _lesson import Lesson, draw_polyline, draw_text, parser, positive_int, run
+from _lesson import Lesson, draw_polyline, draw_text, parser, positive_int, run, scene_by_name
 
 import softrice as sr
 from softrice import images, lightspace, transforms
@@ -742,13 +742,6 @@ INTRO = """
 """
 
 
-def load(name: str, seed: int) -> sr.Scene:
-    """A built-in scene by name, or a TOML scene / mesh file by path."""
-    if name in sr.builtin_scenes():
-        return sr.builtin_scene(name, seed=seed)
-    return sr.load_scene(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__, width=960, height=540)
     p.add_argument(
@@ -764,7 +757,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     try:
-        scene = load(args.scene, args.seed)
+        scene = scene_by_name(args.scene, args.seed)
         if args.map_size > 8192:
             raise ValueError(f"--map-size must be at most 8192 pixels, got {args.map_size}")
     except (ValueError, FileNotFoundError) as e:

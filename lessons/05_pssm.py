@@ -34,7 +34,20 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from _lesson import Lesson, draw_polyline, draw_text, parser, positive_int, run
+from _lesson import (
+    Axis,
+    Lesson,
+    cascade_colours,
+    draw_axis,
+    draw_polyline,
+    draw_text,
+    fill_rect,
+    parser,
+    positive_int,
+    run,
+    scene_by_name,
+    stack,
+)
 
 import softrice as sr
 from softrice import cascades, images, reference, splits, transforms
@@ -71,61 +84,8 @@ class State:
         return self.width / self.height
 
 
-def cascade_colours(m: int) -> np.ndarray:
-    """(m, 3) the colours ``images.ids_to_rgb`` gives cascade indices 0 .. m - 1."""
-    return images.ids_to_rgb(np.arange(m))
-
-
 # ---------------------------------------------------------------------------------------------
-# small chart tools (numpy only)
-
-
-@dataclass
-class Axis:
-    """Maps values in [lo, hi] (linear or log) to canvas x in [x0, x1]."""
-
-    lo: float
-    hi: float
-    x0: float
-    x1: float
-    log: bool = False
-
-    def __call__(self, value) -> np.ndarray:
-        v = np.asarray(value, dtype=np.float64)
-        if self.log:
-            t = (np.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
-        else:
-            t = (v - self.lo) / (self.hi - self.lo)
-        return self.x0 + t * (self.x1 - self.x0)
-
-    def ticks(self) -> list[float]:
-        """Powers of ten (log axis) or about five round steps (linear axis) inside the range."""
-        if self.log:
-            a, b = math.ceil(math.log10(self.lo)), math.floor(math.log10(self.hi))
-            return [10.0**k for k in range(a, b + 1)]
-        raw = (self.hi - self.lo) / 5
-        mag = 10 ** math.floor(math.log10(raw))
-        step = next(s * mag for s in (1, 2, 5, 10) if s * mag >= raw)
-        first = math.ceil(self.lo / step) * step
-        return [float(v) for v in np.arange(first, self.hi + 1e-9 * step, step)]
-
-
-def fill_rect(canvas: np.ndarray, x0, y0, x1, y1, colour) -> None:
-    """Paint canvas pixels [x0, x1) x [y0, y1) (clipped to the canvas)."""
-    h, w = canvas.shape[:2]
-    c0, c1 = int(np.clip(round(x0), 0, w)), int(np.clip(round(x1), 0, w))
-    r0, r1 = int(np.clip(round(y0), 0, h)), int(np.clip(round(y1), 0, h))
-    canvas[r0:r1, c0:c1] = colour
-
-
-def draw_axis(canvas: np.ndarray, axis: Axis, y: float, unit: str) -> None:
-    """A horizontal axis line at canvas row y with tick marks and labels below it."""
-    fill_rect(canvas, axis.x0, y, axis.x1 + 1, y + 1, GREY)
-    for v in axis.ticks():
-        x = float(axis(v))
-        fill_rect(canvas, x, y, x + 1, y + 6, GREY)
-        draw_text(canvas, f"{v:g}", (x - 8, y + 7), 1, font_size=12)
-    draw_text(canvas, unit, (axis.x1 - 60, y + 24), 1, font_size=12)
+# charts of this lesson (the shared tools Axis, draw_axis, ... are in _lesson.py)
 
 
 def depth_histogram(canvas: np.ndarray, axis: Axis, y: float, h: float, depths) -> None:
@@ -200,16 +160,6 @@ def colour_bar(name: str, lo: float, hi: float, ticks, caption: str, width=480) 
         draw_text(canvas, f"{v:g}", (x - 8, 39), 1, font_size=13)
     draw_text(canvas, caption, (30, 58), 1, font_size=13)
     return canvas
-
-
-def stack(*parts: np.ndarray) -> np.ndarray:
-    """Pictures one below the other, centred, on black."""
-    width = max(p.shape[1] for p in parts)
-    rows = []
-    for p in parts:
-        pad = width - p.shape[1]
-        rows.append(np.pad(p, ((0, 0), (pad // 2, pad - pad // 2), (0, 0))))
-    return np.concatenate(rows, axis=0)
 
 
 def shrink(image: np.ndarray, max_width: int) -> np.ndarray:
@@ -743,13 +693,6 @@ INTRO = """
 """
 
 
-def load(name: str, seed: int) -> sr.Scene:
-    """A built-in scene by name, or a TOML scene / mesh file by path."""
-    if name in sr.builtin_scenes():
-        return sr.builtin_scene(name, seed=seed)
-    return sr.load_scene(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__, width=960, height=540)
     p.add_argument(
@@ -764,7 +707,7 @@ def main(argv: list[str] | None = None) -> int:
         print("lesson 05: --shadow-size must be 16..8192", file=sys.stderr)
         return 2
     try:
-        scene = load(args.scene, args.seed)
+        scene = scene_by_name(args.scene, args.seed)
     except (ValueError, FileNotFoundError) as e:
         print(f"lesson 05: {e}", file=sys.stderr)
         return 2

@@ -35,7 +35,19 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from _lesson import Lesson, draw_polyline, draw_text, parser, positive_int, run
+from _lesson import (
+    Axis,
+    Lesson,
+    cascade_colours,
+    draw_axis,
+    draw_polyline,
+    draw_text,
+    fill_rect,
+    parser,
+    positive_int,
+    run,
+    scene_by_name,
+)
 
 import softrice as sr
 from softrice import cascades, images, lightspace, reduce, reference, splits
@@ -70,67 +82,8 @@ class State:
         return self.gbuffer.view_depth
 
 
-def cascade_colours(m: int) -> np.ndarray:
-    """(m, 3) the colours ``images.ids_to_rgb`` gives cascade indices 0 .. m - 1."""
-    return images.ids_to_rgb(np.arange(m))
-
-
 # ---------------------------------------------------------------------------------------------
-# small chart tools (numpy only; lesson 05 has the same ones)
-
-
-@dataclass
-class Axis:
-    """Maps values in [lo, hi] (linear or log) to canvas x in [x0, x1]."""
-
-    lo: float
-    hi: float
-    x0: float
-    x1: float
-    log: bool = True
-
-    def __call__(self, value) -> np.ndarray:
-        v = np.asarray(value, dtype=np.float64)
-        if self.log:
-            t = (np.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
-        else:
-            t = (v - self.lo) / (self.hi - self.lo)
-        return self.x0 + t * (self.x1 - self.x0)
-
-    def ticks(self) -> list[float]:
-        if self.log:
-            a, b = math.ceil(math.log10(self.lo)), math.floor(math.log10(self.hi))
-            return [10.0**k for k in range(a, b + 1)]
-        raw = (self.hi - self.lo) / 5
-        mag = 10 ** math.floor(math.log10(raw))
-        step = next(s * mag for s in (1, 2, 5, 10) if s * mag >= raw)
-        return [float(v) for v in np.arange(math.ceil(self.lo / step) * step, self.hi, step)]
-
-
-def fill_rect(canvas: np.ndarray, x0, y0, x1, y1, colour) -> None:
-    """Paint canvas pixels [x0, x1) x [y0, y1) (clipped to the canvas)."""
-    h, w = canvas.shape[:2]
-    c0, c1 = int(np.clip(round(x0), 0, w)), int(np.clip(round(x1), 0, w))
-    r0, r1 = int(np.clip(round(y0), 0, h)), int(np.clip(round(y1), 0, h))
-    canvas[r0:r1, c0:c1] = colour
-
-
-def draw_axis(canvas: np.ndarray, axis: Axis, y: float, unit: str) -> None:
-    fill_rect(canvas, axis.x0, y, axis.x1 + 1, y + 1, GREY)
-    for v in axis.ticks():
-        x = float(axis(v))
-        fill_rect(canvas, x, y, x + 1, y + 6, GREY)
-        draw_text(canvas, f"{v:g}", (x - 8, y + 7), 1, font_size=12)
-    draw_text(canvas, unit, (axis.x1 - 60, y + 24), 1, font_size=12)
-
-
-def stack(*parts: np.ndarray) -> np.ndarray:
-    """Pictures one below the other, centred, on black."""
-    width = max(p.shape[1] for p in parts)
-    return np.concatenate(
-        [np.pad(p, ((0, 0), ((width - p.shape[1]) // 2, (width - p.shape[1] + 1) // 2), (0, 0)))
-         for p in parts]
-    )  # fmt: skip
+# pictures of this lesson (the chart tools Axis, draw_axis, ... are in _lesson.py)
 
 
 def log_grey(view_depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -146,7 +99,7 @@ def log_grey(view_depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
 def depth_range_bar(near: float, far: float, z_min: float, z_max: float, width=900) -> np.ndarray:
     """The grey ramp of [near, far] on a log axis; the range without samples shaded red."""
     canvas = np.zeros((96, width, 3), np.float32)
-    axis = Axis(near, far, 40, width - 40)
+    axis = Axis(near, far, 40, width - 40, log=True)
     x = np.arange(int(axis.x0), int(axis.x1))
     depth = near * (far / near) ** ((x - axis.x0) / (axis.x1 - axis.x0))
     ramp = log_grey(depth[None, :], near, far)
@@ -343,7 +296,7 @@ def scheme_chart(s: State, schemes: dict[str, np.ndarray], width: int = 960) -> 
     cam = s.scene.camera
     left, top, hist_h, row_h = 220, 30, 180, 32
     canvas = np.zeros((top + hist_h + row_h * len(schemes) + 60, width, 3), np.float32)
-    axis = Axis(cam.near, cam.far, left, width - 24)
+    axis = Axis(cam.near, cam.far, left, width - 24, log=True)
     counts = histogram(s.view_depth, s.z_min, s.z_max, HIST_BINS)
     edges = s.z_min * (s.z_max / s.z_min) ** (np.arange(HIST_BINS + 1) / HIST_BINS)
     xs = axis(edges)
@@ -719,13 +672,6 @@ INTRO = """
 """
 
 
-def load(name: str, seed: int) -> sr.Scene:
-    """A built-in scene by name, or a TOML scene / mesh file by path."""
-    if name in sr.builtin_scenes():
-        return sr.builtin_scene(name, seed=seed)
-    return sr.load_scene(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__, width=960, height=540)
     p.add_argument(
@@ -740,7 +686,7 @@ def main(argv: list[str] | None = None) -> int:
         print("lesson 06: --shadow-size must be 16..8192", file=sys.stderr)
         return 2
     try:
-        scene = load(args.scene, args.seed)
+        scene = scene_by_name(args.scene, args.seed)
     except (ValueError, FileNotFoundError) as e:
         print(f"lesson 06: {e}", file=sys.stderr)
         return 2

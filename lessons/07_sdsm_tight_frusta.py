@@ -37,7 +37,17 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from _lesson import Lesson, draw_dots, draw_polyline, draw_text, parser, positive_int, run
+from _lesson import (
+    Lesson,
+    draw_dots,
+    draw_polyline,
+    draw_text,
+    parser,
+    positive_int,
+    run,
+    scene_by_name,
+    shrink,
+)
 
 import softrice as sr
 from softrice import images, reference
@@ -484,15 +494,6 @@ def caster_table(s: State) -> list[str]:
     return rows
 
 
-def shrink(image: np.ndarray, max_width: int) -> np.ndarray:
-    """Box-filter ``image`` by the smallest whole factor that makes it <= max_width wide."""
-    k = -(-image.shape[1] // max_width)
-    if k <= 1:
-        return image
-    h, w = image.shape[0] // k * k, image.shape[1] // k * k
-    return image[:h, :w].reshape(h // k, k, w // k, k, -1).mean(axis=(1, 3))
-
-
 def step_casters(lesson: Lesson, s: State) -> None:
     maps, names = [], []
     for scheme in SCHEMES:
@@ -616,13 +617,6 @@ INTRO = """
 """
 
 
-def load(name: str, seed: int) -> sr.Scene:
-    """A built-in scene by name, or a TOML scene / mesh file by path."""
-    if name in sr.builtin_scenes():
-        return sr.builtin_scene(name, seed=seed)
-    return sr.load_scene(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__, width=960, height=540)
     scenes = ", ".join(sr.builtin_scenes())
@@ -635,7 +629,7 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= args.cascades <= 8:
         p.error("--cascades must be 1..8")
     try:
-        scene = load(args.scene, args.seed)
+        scene = scene_by_name(args.scene, args.seed)
     except (ValueError, FileNotFoundError) as e:
         print(f"lesson 07: {e}", file=sys.stderr)
         return 2

@@ -64,7 +64,18 @@ import sys
 from dataclasses import dataclass, field
 
 import numpy as np
-from _lesson import Lesson, draw_dots, draw_polyline, draw_text, parser, positive_int, run
+from _lesson import (
+    Lesson,
+    bias_text,
+    draw_dots,
+    draw_polyline,
+    draw_text,
+    parser,
+    positive_int,
+    run,
+    scene_by_name,
+    shrink,
+)
 
 import softrice as sr
 from softrice import images, reference
@@ -101,10 +112,6 @@ class Variant:
     bias: Bias
     bits: int | None = None
     shear_aware: bool = False
-
-
-def bias_text(b: Bias) -> str:
-    return f"Bias(constant={b.constant:g}, slope={b.slope:g}, normal={b.normal:g})"
 
 
 HALF_STEP_BIAS = Bias(constant=2.0**-9, slope=0.5, normal=0.5)  # + half an 8-bit step
@@ -477,15 +484,6 @@ def range_table(s: State) -> list[str]:
     return rows
 
 
-def shrink(image: np.ndarray, max_width: int) -> np.ndarray:
-    """Box-filter ``image`` by the smallest whole factor that makes it <= max_width wide."""
-    k = -(-image.shape[1] // max_width)
-    if k <= 1:
-        return image
-    h, w = image.shape[0] // k * k, image.shape[1] // k * k
-    return image[:h, :w].reshape(h // k, k, w // k, k, -1).mean(axis=(1, 3))
-
-
 def step_ranges(lesson: Lesson, s: State) -> None:
     maps, names = [], []
     for scheme in SCHEMES:
@@ -847,13 +845,6 @@ def number_list(kind):
     return parse
 
 
-def load(name: str, seed: int) -> sr.Scene:
-    """A built-in scene by name, or a TOML scene / mesh file by path."""
-    if name in sr.builtin_scenes():
-        return sr.builtin_scene(name, seed=seed)
-    return sr.load_scene(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = parser(NAME, __doc__, width=960, height=540)
     scenes = ", ".join(sr.builtin_scenes())
@@ -873,7 +864,7 @@ def main(argv: list[str] | None = None) -> int:
     if not all(1 <= b <= 24 for b in args.bits):
         p.error("--bits must lie in 1..24")
     try:
-        scene = load(args.scene, args.seed)
+        scene = scene_by_name(args.scene, args.seed)
     except (ValueError, FileNotFoundError) as e:
         print(f"lesson 08: {e}", file=sys.stderr)
         return 2

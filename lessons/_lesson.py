@@ -27,10 +27,12 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import sys
 import textwrap
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any, TextIO
@@ -38,6 +40,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from softrice import images
+from softrice.pcf import Bias
 
 TEXT_WIDTH = 88
 
@@ -203,6 +206,15 @@ def load(path: str | Path) -> ModuleType:
 # drawing on enlarged pixel grids (coordinates in window pixels, y down)
 
 
+def scene_by_name(name: str, seed: int = 0):
+    """A built-in scene by name (``softrice.builtin_scenes()``), or a TOML scene / mesh file."""
+    import softrice as sr
+
+    if name in sr.builtin_scenes():
+        return sr.builtin_scene(name, seed=seed)
+    return sr.load_scene(name)
+
+
 def zoom(image: np.ndarray, factor: int, grid: bool = True) -> np.ndarray:
     """``image`` as float RGB enlarged ``factor`` times, pixel borders drawn in grey."""
     rgb = np.asarray(image, dtype=np.float32)
@@ -276,3 +288,86 @@ def _paint_points(canvas: np.ndarray, xy: np.ndarray, colour, size: int) -> None
             c, r = base[:, 0] + dx, base[:, 1] + dy
             ok = (c >= 0) & (c < w) & (r >= 0) & (r < h)
             canvas[r[ok], c[ok]] = colour
+
+
+# ---------------------------------------------------------------------------------------------
+# small chart tools (numpy only), shared by the cascade lessons
+
+CHART_GREY = (0.55, 0.55, 0.55)
+
+
+def cascade_colours(m: int) -> np.ndarray:
+    """(m, 3) the colours ``images.ids_to_rgb`` gives cascade indices 0 .. m - 1."""
+    return images.ids_to_rgb(np.arange(m))
+
+
+@dataclass
+class Axis:
+    """Maps values in [lo, hi] (linear or log) to canvas x in [x0, x1]."""
+
+    lo: float
+    hi: float
+    x0: float
+    x1: float
+    log: bool = False
+
+    def __call__(self, value) -> np.ndarray:
+        v = np.asarray(value, dtype=np.float64)
+        if self.log:
+            t = (np.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
+        else:
+            t = (v - self.lo) / (self.hi - self.lo)
+        return self.x0 + t * (self.x1 - self.x0)
+
+    def ticks(self) -> list[float]:
+        """Powers of ten (log axis) or about five round steps (linear axis) inside the range."""
+        if self.log:
+            a, b = math.ceil(math.log10(self.lo)), math.floor(math.log10(self.hi))
+            return [10.0**k for k in range(a, b + 1)]
+        raw = (self.hi - self.lo) / 5
+        mag = 10 ** math.floor(math.log10(raw))
+        step = next(s * mag for s in (1, 2, 5, 10) if s * mag >= raw)
+        first = math.ceil(self.lo / step) * step
+        return [float(v) for v in np.arange(first, self.hi + 1e-9 * step, step)]
+
+
+def fill_rect(canvas: np.ndarray, x0, y0, x1, y1, colour) -> None:
+    """Paint canvas pixels [x0, x1) x [y0, y1) (clipped to the canvas)."""
+    h, w = canvas.shape[:2]
+    c0, c1 = int(np.clip(round(x0), 0, w)), int(np.clip(round(x1), 0, w))
+    r0, r1 = int(np.clip(round(y0), 0, h)), int(np.clip(round(y1), 0, h))
+    canvas[r0:r1, c0:c1] = colour
+
+
+def draw_axis(canvas: np.ndarray, axis: Axis, y: float, unit: str) -> None:
+    """A horizontal axis line at canvas row y with tick marks and labels below it."""
+    fill_rect(canvas, axis.x0, y, axis.x1 + 1, y + 1, CHART_GREY)
+    for v in axis.ticks():
+        x = float(axis(v))
+        fill_rect(canvas, x, y, x + 1, y + 6, CHART_GREY)
+        draw_text(canvas, f"{v:g}", (x - 8, y + 7), 1, font_size=12)
+    draw_text(canvas, unit, (axis.x1 - 60, y + 24), 1, font_size=12)
+
+
+def stack(*parts: np.ndarray) -> np.ndarray:
+    """Pictures one below the other, centred, on black."""
+    width = max(p.shape[1] for p in parts)
+    rows = []
+    for p in parts:
+        pad = width - p.shape[1]
+        rows.append(np.pad(p, ((0, 0), (pad // 2, pad - pad // 2), (0, 0))))
+    return np.concatenate(rows, axis=0)
+
+
+def bias_text(b: Bias) -> str:
+    """A Bias as its constructor call, for printed text."""
+    return f"Bias(constant={b.constant:g}, slope={b.slope:g}, normal={b.normal:g})"
+
+
+def shrink(image: np.ndarray, max_width: int) -> np.ndarray:
+    """Box-filter ``image`` by the smallest whole factor that makes it <= max_width wide."""
+    k = -(-image.shape[1] // max_width)
+    if k <= 1:
+        return image
+    h, w = image.shape[0] // k * k, image.shape[1] // k * k
+    return image[:h, :w].reshape(h // k, k, w // k, k, -1).mean(axis=(1, 3))
