@@ -1,0 +1,155 @@
+"""Variance shadow maps: two moments, the one-sided Chebyshev bound, light-bleeding reduction.
+
+Donnelly and Lauritzen, "Variance Shadow Maps", I3D 2006. Instead of a depth, each shadow-map
+texel stores the first two moments of the light-space depth ``z`` of the occluders it sees,
+``b = (E[z], E[z**2])`` (``moments``). Moments can be filtered like colours (Gaussian blur,
+mipmaps, MSAA resolve: ``filtering.py``): the filtered texel holds the moments of the depth
+distribution under the filter footprint. A fragment at depth ``z_f`` is lit by the fraction
+``P(z >= z_f)`` of that distribution that is not in front of it, and the one-sided Chebyshev
+(Cantelli) inequality bounds that fraction from above (the paper's equation 5)::
+
+    mu = b1,  sigma2 = max(b2 - b1**2, min_variance)
+    p_max = sigma2 / (sigma2 + (z_f - mu)**2)   if z_f > mu,   1 otherwise
+
+``chebyshev`` computes ``p_max``. The bound is exact for a single occluder depth (one depth in
+the footprint: ``p_max`` is 1 in front of it and falls to ``min_variance / (min_variance + d**2)``
+a distance ``d`` behind), and never below the true visibility, so errors are light, never
+shadow. ``min_variance`` keeps ``sigma2`` positive where the float subtraction
+``b2 - b1**2`` cancels (it is the catastrophic cancellation of lesson 12_precision).
+
+Light bleeding: with two occluders at ``z1 < z2`` in one footprint over a receiver at
+``z3 > z2``, the receiver is fully shadowed, but ``mu`` lies between ``z1`` and ``z2`` and
+``sigma2`` is large, so ``p_max`` at ``z3`` is well above 0: light leaks through the nearer
+occluder's penumbra. ``reduce_light_bleeding`` (Lauritzen, "Summed-Area Variance Shadow
+Maps", GPU Gems 3, chapter 8) maps ``[0, amount]`` to 0 and rescales ``[amount, 1]`` to
+``[0, 1]``: leaks below ``amount`` vanish, at the price of darker, harder penumbrae.
+``vsm_visibility`` is the two in a row.
+
+Depth convention: window depth of the light's view, in [0, 1], larger is farther from the light
+(empty shadow-map texels are cleared to 1.0). Visibility 1 is lit, 0 is shadowed.
+
+NaN: a texel whose moments hold NaN or an infinity, or a fragment whose ``z_f`` is NaN or
+infinite, gives NaN visibility (an empty G-buffer pixel stays NaN, as ``frame.visibility``).
+``moments`` maps a NaN depth to NaN moments.
+
+Lesson 09_vsm shows the moments, the bound, the leak and its reduction; lesson 12_precision the
+float32 cancellation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["chebyshev", "moments", "reduce_light_bleeding", "vsm_visibility"]
+
+_FLOATS = (np.float32, np.float64)
+
+
+def _check_dtype(dtype, name: str = "dtype") -> np.dtype:
+    dt = np.dtype(dtype)
+    if dt not in _FLOATS:
+        raise ValueError(f"{name} must be np.float32 or np.float64, got {dtype!r}")
+    return dt
+
+
+def moments(depth: np.ndarray, dtype=np.float32) -> np.ndarray:
+    """The VSM moments ``(z, z**2)`` of a depth buffer: ``(...)`` -> ``(..., 2)`` in ``dtype``.
+
+    ``z**2`` is computed in float64 from the depth and rounded once to ``dtype`` (float32, what a
+    RG32F render target holds, or float64). NaN depths give NaN moments.
+    """
+    dt = _check_dtype(dtype)
+    z = np.asarray(depth)
+    if not (np.issubdtype(z.dtype, np.floating) or np.issubdtype(z.dtype, np.integer)):
+        raise ValueError(f"depth must be a float array of depths in [0, 1], got {z.dtype}")
+    z = z.astype(np.float64)
+    out = np.empty((*z.shape, 2), dt)
+    out[..., 0] = z
+    out[..., 1] = z * z
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _chebyshev(b1, b2, z_f, min_variance, out):
+    for i in prange(out.shape[0]):
+        m, m2, z = b1[i], b2[i], z_f[i]
+        if not (np.isfinite(m) and np.isfinite(m2) and np.isfinite(z)):
+            out[i] = np.nan
+        elif z <= m:
+            out[i] = 1.0
+        else:
+            var = max(m2 - m * m, min_variance)
+            d = z - m
+            out[i] = var / (var + d * d)
+
+
+def chebyshev(
+    b: np.ndarray, z_f: np.ndarray | float, min_variance: float = 1e-5, dtype=None
+) -> np.ndarray:
+    """The one-sided Chebyshev upper bound ``p_max`` on the visibility ``P(z >= z_f)``.
+
+    ``b``: ``(..., 2)`` moments ``(E[z], E[z**2])``; ``z_f``: fragment depths broadcastable to
+    ``b.shape[:-1]``. ``sigma2 = max(b2 - b1**2, min_variance)``; ``p_max = sigma2 / (sigma2 +
+    (z_f - b1)**2)`` for ``z_f > b1``, exactly 1 for ``z_f <= b1``. Values in ``(0, 1]``
+    (NaN where an input is not finite, see the module docstring). ``dtype``: the precision of
+    the arithmetic and of the result; default the dtype of ``b`` when it is float32 or
+    float64, else float64. ``min_variance >= 0``; with 0 a single-depth texel gives exactly 0
+    behind it (``sigma2`` may then be 0, but ``z_f - b1 > 0`` there, so no 0/0).
+    """
+    b = np.asarray(b)
+    if b.ndim < 1 or b.shape[-1] != 2:
+        raise ValueError(f"b must be an (..., 2) array of moments (z, z**2), got shape {b.shape}")
+    if dtype is None:
+        dtype = b.dtype if b.dtype in _FLOATS else np.float64
+    dt = _check_dtype(dtype)
+    mv = float(min_variance)
+    if not math.isfinite(mv) or mv < 0.0:
+        raise ValueError(f"min_variance must be a finite float >= 0, got {min_variance!r}")
+    zf = np.asarray(z_f)
+    try:
+        shape = np.broadcast_shapes(b.shape[:-1], zf.shape)
+    except ValueError:
+        raise ValueError(
+            f"z_f must broadcast to b.shape[:-1] = {b.shape[:-1]}, got shape {zf.shape}"
+        ) from None
+    b1 = np.ascontiguousarray(np.broadcast_to(b[..., 0], shape), dtype=dt).ravel()
+    b2 = np.ascontiguousarray(np.broadcast_to(b[..., 1], shape), dtype=dt).ravel()
+    zz = np.ascontiguousarray(np.broadcast_to(zf, shape), dtype=dt).ravel()
+    out = np.empty(b1.shape, dt)
+    _chebyshev(b1, b2, zz, dt.type(mv), out)
+    return out.reshape(shape)
+
+
+def reduce_light_bleeding(p: np.ndarray | float, amount: float) -> np.ndarray:
+    """Lauritzen's light-bleeding reduction: ``clamp((p - amount) / (1 - amount), 0, 1)``.
+
+    ``amount`` in ``[0, 1)``: visibilities up to ``amount`` become 0, 1 stays 1, the rest is
+    rescaled linearly. ``amount = 0`` only clamps to [0, 1]. NaN stays NaN. The result has
+    ``p``'s dtype when it is float32 or float64, else float64.
+    """
+    a = float(amount)
+    if not (0.0 <= a < 1.0):
+        raise ValueError(f"amount must be a float in [0, 1) (0 = off), got {amount!r}")
+    p = np.asarray(p)
+    dt = p.dtype if p.dtype in _FLOATS else np.dtype(np.float64)
+    p = p.astype(dt, copy=False)
+    out = (p - dt.type(a)) / dt.type(1.0 - a)
+    return np.clip(out, dt.type(0.0), dt.type(1.0))
+
+
+def vsm_visibility(
+    b: np.ndarray,
+    z_f: np.ndarray | float,
+    min_variance: float = 1e-5,
+    bleeding: float = 0.0,
+    dtype=None,
+) -> np.ndarray:
+    """VSM light visibility in [0, 1]: ``reduce_light_bleeding(chebyshev(b, z_f), bleeding)``.
+
+    ``b`` the (filtered) ``(..., 2)`` moments, ``z_f`` the fragment depths, ``min_variance`` as
+    in ``chebyshev``, ``bleeding`` the reduction amount in [0, 1) (0 = the plain bound).
+    """
+    return reduce_light_bleeding(chebyshev(b, z_f, min_variance, dtype), bleeding)
