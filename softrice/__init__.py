@@ -5,13 +5,17 @@ See README.md for a tour and ``lessons/`` for step-through tutorials.
 
 from softrice import (
     cascades,
+    filterable,
+    filtering,
     images,
     lightspace,
+    msm,
     pcf,
     reduce,
     reference,
     splits,
     transforms,
+    vsm,
 )
 from softrice.gbuffer import GBuffer, build_gbuffer
 from softrice.pipeline import Frame, render
@@ -29,12 +33,15 @@ __all__ = [
     "Scene",
     "build_gbuffer",
     "cascades",
+    "filterable",
+    "filtering",
     "builtin_scene",
     "builtin_scenes",
     "coverage_count",
     "images",
     "lightspace",
     "load_scene",
+    "msm",
     "pcf",
     "rasterize",
     "reduce",
@@ -42,5 +49,6 @@ __all__ = [
     "render",
     "splits",
     "transforms",
+    "vsm",
 ]
 __version__ = "0.1.0"

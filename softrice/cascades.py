@@ -46,8 +46,8 @@ class Cascade:
     ``near``/``far``: the partition's view-depth interval. ``light_view``: world -> light
     space (4x4, including the shear of sheared SDSM). ``lo``/``hi``: the frustum's box in
     that light space (z toward the light). ``matrix``: world -> light clip (4x4).
-    ``depth``: the (S, S) shadow map of window depths (None when skipped). ``casters``:
-    indices of the faces rendered into it.
+    ``depth``: the (S, S) shadow map of window depths (None when skipped; (samples, S, S)
+    with MSAA). ``casters``: indices of the faces rendered into it.
     """
 
     index: int
@@ -61,6 +61,7 @@ class Cascade:
     depth: np.ndarray | None = None
     casters: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     timings: dict[str, float] = field(default_factory=dict)
+    moments: np.ndarray | None = None  # (S, S, k) filtered moments (filterable.py)
 
     @property
     def projection(self) -> np.ndarray:
@@ -189,7 +190,8 @@ def render_cascade(
     casters = cull_casters(tri_lo, tri_hi, cascade.lo, cascade.hi)
     cascade.casters = casters
     if casters.size == 0:  # nothing can shadow the partition: everything is lit
-        cascade.depth = np.ones((cascade.size, cascade.size), np.float32)
+        shape = (samples,) * (samples > 1) + (cascade.size, cascade.size)
+        cascade.depth = np.ones(shape, np.float32)
         return cascade
     margin = 1e-4 * max(cascade.depth_range, 1e-6)
     cascade.hi = cascade.hi.copy()

@@ -78,9 +78,23 @@ def _parser() -> argparse.ArgumentParser:
     )
     shadows.add_argument(
         "--shadow-filter",
-        choices=("none", "hard", "pcf"),
+        choices=("none", "hard", "pcf", "vsm", "msm", "msm16"),
         default="pcf",
-        help="hard depth comparison, percentage-closer filtering, or no shadows (pcf)",
+        help="hard depth comparison, percentage-closer filtering, variance or moment "
+        "shadow maps (msm16: 16-bit moments), or no shadows (pcf)",
+    )
+    shadows.add_argument(
+        "--shadow-msaa",
+        type=int,
+        choices=(1, 4, 8),
+        default=1,
+        help="samples per shadow-map texel, averaged as moments (vsm/msm only) (1)",
+    )
+    shadows.add_argument(
+        "--shadow-blur",
+        type=float,
+        default=1.0,
+        help="Gaussian blur of the moment maps, sigma in texels (vsm/msm only) (1.0)",
     )
     shadows.add_argument(
         "--blend", type=float, default=0.0, help="fade band between cascades, 0..0.5 (0)"
@@ -122,6 +136,7 @@ def _render(args: argparse.Namespace) -> int:
         threads=args.threads, partition=args.partition, cascades=args.cascades,
         shadow_size=args.shadow_size, blend=args.blend, stabilize=args.stabilize,
         shadow_filter=None if args.shadow_filter == "none" else args.shadow_filter,
+        shadow_msaa=args.shadow_msaa, shadow_blur=args.shadow_blur,
     )  # fmt: skip
     stages = ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in frame.timings.items())
     _say(f"done: {stages}")

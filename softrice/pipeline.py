@@ -19,6 +19,7 @@ import numpy as np
 from softrice import images
 from softrice.cascades import CascadeSet, build_cascades, cascade_visibility, texel_density
 from softrice.deferred import shade, to_display
+from softrice.filterable import TECHNIQUES, moment_visibility, render_moment_maps
 from softrice.gbuffer import GBuffer, build_gbuffer
 from softrice.pcf import Bias
 from softrice.raster import RasterResult, rasterize, validate_size
@@ -26,7 +27,7 @@ from softrice.scene import Scene
 from softrice.transforms import to_clip
 
 PARTITIONS = ("pssm", "sdsm", "sheared-sdsm")
-SHADOW_FILTERS = (None, "hard", "pcf")
+SHADOW_FILTERS = (None, "hard", "pcf", "vsm", "msm", "msm16")
 OBSCURANCES = (None,)
 
 
@@ -80,7 +81,8 @@ class Frame:
         }  # fmt: skip
         for c in self.shadows.cascades:
             if c.depth is not None:
-                views[f"shadow_map_{c.index}"] = images.depth_to_grey(c.depth)
+                depth = c.depth if c.depth.ndim == 2 else c.depth[0]  # MSAA: sample 0
+                views[f"shadow_map_{c.index}"] = images.depth_to_grey(depth)
         return views
 
     def save(self, out_dir: str | Path) -> list[Path]:
@@ -199,6 +201,12 @@ def render(
     pcf_radius: float = 1.5,
     pcf_taps: int = 16,
     bias: Bias | None = None,
+    shadow_msaa: int = 1,
+    shadow_blur: float = 1.0,
+    msm_alpha: float | None = None,
+    moment_depth_bias: float = 1e-4,
+    vsm_min_variance: float = 1e-5,
+    vsm_bleeding: float = 0.0,
 ) -> Frame:
     """Render ``scene`` from its camera into a :class:`Frame`.
 
@@ -208,7 +216,11 @@ def render(
     or None for no shadows. PSSM options: ``lam`` (practical-split blend), ``stabilize``;
     SDSM: ``splits`` "log" | "adaptive". ``blend``: a fade band between cascades (fraction
     of a partition). PCF: ``pcf_kernel`` "poisson" | "box", ``pcf_radius`` in texels,
-    ``pcf_taps``; ``bias``: a ``pcf.Bias``. ``obscurance``: not implemented yet (None).
+    ``pcf_taps``; ``bias``: a ``pcf.Bias``. Filterable maps (``shadow_filter`` "vsm" |
+    "msm" | "msm16", ``filterable.py``): ``shadow_msaa`` samples per texel (1, 4, 8), a
+    Gaussian ``shadow_blur`` (sigma in texels), ``msm_alpha`` (moment bias; None: 3e-6 for
+    float32, 3e-5 for 16 bits), ``moment_depth_bias``, ``vsm_min_variance``,
+    ``vsm_bleeding``. ``obscurance``: not implemented yet (None).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a softrice.Scene, got {type(scene).__name__}")
@@ -235,17 +247,33 @@ def render(
         visibility = np.where(mask, 1.0, np.nan).astype(np.float32)
         cascade = np.full(mask.shape, -1, np.int8)
     else:
+        moments = shadow_filter in TECHNIQUES
+        if shadow_msaa not in (1, 4, 8) or (shadow_msaa > 1 and not moments):
+            raise ValueError(
+                f"shadow_msaa must be 1, 4 or 8 (above 1 only for vsm, msm, msm16), "
+                f"got {shadow_msaa!r} with shadow_filter={shadow_filter!r}"
+            )
         shadows = build_cascades(
             scene, gbuffer, width / height, partition, cascades, shadow_size, lam=lam,
-            stabilize=stabilize, splits=splits, blend=blend,
+            stabilize=stabilize, splits=splits, blend=blend, samples=shadow_msaa,
         )  # fmt: skip
         for stage, seconds in shadows.timings.items():
             timings[f"shadow_{stage}"] = seconds
         t = time.perf_counter()
-        visibility = cascade_visibility(
-            gbuffer, shadows, scene.light.direction, shadow_filter, blend=blend,
-            kernel=pcf_kernel, radius=pcf_radius, taps=pcf_taps, bias=bias, seed=seed,
-        )  # fmt: skip
+        if moments:
+            render_moment_maps(shadows, shadow_filter, shadow_blur)
+            timings["shadow_filter"] = time.perf_counter() - t
+            t = time.perf_counter()
+            visibility = moment_visibility(
+                gbuffer, shadows, scene.light.direction, shadow_filter, alpha=msm_alpha,
+                depth_bias=moment_depth_bias, min_variance=vsm_min_variance,
+                bleeding=vsm_bleeding,
+            )  # fmt: skip
+        else:
+            visibility = cascade_visibility(
+                gbuffer, shadows, scene.light.direction, shadow_filter, blend=blend,
+                kernel=pcf_kernel, radius=pcf_radius, taps=pcf_taps, bias=bias, seed=seed,
+            )  # fmt: skip
         cascade = shadows.index
         timings["shadow_lookup"] = time.perf_counter() - t
 
@@ -271,6 +299,8 @@ def render(
         "pcf_kernel": pcf_kernel,
         "pcf_radius": pcf_radius,
         "pcf_taps": pcf_taps,
+        "shadow_msaa": shadow_msaa,
+        "shadow_blur": shadow_blur,
     }
     return Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings, raster,
                  shadows)  # fmt: skip
