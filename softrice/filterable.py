@@ -79,6 +79,8 @@ def moment_visibility(
 ) -> np.ndarray:
     """Light visibility (H, W) float32 in [0, 1] from the cascades' moment maps.
 
+    Precision: "msm" stores float32 moments and "msm16" 16-bit ones; the bilinear fetch and
+    the Hamburger solve run in float64 (lesson 12 shows what a float32 solve does).
     ``alpha``: MSM's moment bias (default 3e-5 for "msm16", 3e-6 for "msm"); ``depth_bias``
     (window depth) is subtracted from the fragment depth: at z_f equal to the stored depth
     MSM is singular and a surface shadows itself (1e-4 measured on the sushi bar: 1.30 %
