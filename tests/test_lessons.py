@@ -584,3 +584,147 @@ def test_08_the_shear_is_the_identity_with_the_sun_overhead():
         assert ca.depth_range == cb.depth_range
         if ca.depth is not None:
             np.testing.assert_array_equal(ca.depth, cb.depth)
+
+
+# ---------------------------------------------------------------------------------------------
+# lessons 11 (filtering moment shadow maps) and 12 (precision)
+
+
+@functools.cache
+def _msm_filter_state():
+    """Lesson 11's State on box-on-plane at 160 x 90, one 64^2 map, truth and edge box set."""
+    m = lesson("11_msm_filtering")
+    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 64, 1)
+    s.truth = sr.reference.ray_traced_visibility(s.scene, m.frame(s, "hard").gbuffer)
+    s.box = m.edge_box(s.truth, 12, 21)
+    return m, s
+
+
+def test_11_edge_box_finds_the_window_with_the_most_edges():
+    m = lesson("11_msm_filtering")
+    truth = np.ones((30, 40), np.float32)
+    truth[20:, 30:] = 0.0  # one corner of shadow: its edges are near (20, 30)
+    rows, cols = m.edge_box(truth, 6, 8)
+    assert rows.start <= 20 < rows.stop and cols.start <= 30 < cols.stop
+    assert (rows.stop - rows.start, cols.stop - cols.start) == (6, 8)
+    truth[2:6, 2:6] = np.where(np.indices((4, 4)).sum(0) % 2, 0.0, 1.0)  # a checker: clutter
+    rows, cols = m.clean_edge_box(truth, 6, 8, 2)
+    assert rows.start <= 20 < rows.stop and cols.start <= 30 < cols.stop
+
+
+def test_11_msaa_softens_the_edge_and_blur_leaks_light():
+    m, s = _msm_filter_state()
+    one, eight = (m.measure(s, m.frame(s, "msm", n, 0.0)) for n in (1, 8))
+    assert eight["soft_edge"] > one["soft_edge"]
+    assert eight["disagreement"] <= one["disagreement"]
+    sharp, wide = (m.measure(s, m.frame(s, "msm", 1, g)) for g in (0.0, 4.0))
+    assert wide["leak"] > sharp["leak"] + 0.05
+    assert wide["filter_ms"] > 0.0
+    hard = m.measure(s, m.frame(s, "hard"))
+    assert hard["soft_edge"] == 0.0 and hard["levels_edge"] <= 2
+
+
+def test_12_float32_breaks_on_close_depths_without_bias():
+    m = lesson("12_precision")
+    assert m.float32_error(0.5, 1e-2, 0.0) < 1e-3
+    assert m.float32_error(0.5, 1e-4, 0.0) > 0.5
+    assert m.float32_error(0.5, 1e-4, 3e-5) < 1e-2  # the bias keeps the solve well-posed
+
+
+def test_12_alpha_3e5_is_what_16_bits_need():
+    m = lesson("12_precision")
+    sweep = {r["alpha"]: r for r in m.quantization_sweep(m.edge_texels(2000, 0))}
+    assert sweep[0.0]["receiver_broken"] > 0.2 and sweep[0.0]["caster_acne"] > 0.02
+    assert sweep[3e-5]["receiver_broken"] < 0.02 and sweep[3e-5]["caster_acne"] == 0.0
+    leaks = [r["leak_f64"] for r in sweep.values()]
+    assert leaks == sorted(leaks)  # the bias itself leaks more light the larger it is
+    err = m.round_trip(m.edge_texels(500, 1)["b"]) - m.edge_texels(500, 1)["b"]
+    assert 1e-7 < np.abs(err).max() < 2e-5
+
+
+def test_12_lessons_float64_lookup_is_renders_msm_lookup():
+    m = lesson("12_precision")
+    scene = sr.builtin_scene("box-on-plane")
+    f = sr.render(scene, 160, 90, shadow_filter="msm", shadow_size=64, cascades=1)
+    maps = {c.index: c.moments for c in f.shadows.cascades if not c.skipped}
+    ours = m.lookup(f.gbuffer, f.shadows, scene.light.direction, maps, 3e-6, np.float64)
+    g = f.gbuffer.mask
+    np.testing.assert_allclose(ours[g], f.visibility[g], atol=1e-6)
+    for c in f.shadows.cascades:
+        if not c.skipped:
+            np.testing.assert_allclose(m.moments_f64(c, 1.0), c.moments, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------
+# lessons 09 (variance shadow maps) and 10 (moment shadow maps)
+
+
+def test_09_footprint_is_the_distribution_behind_the_blurred_moments():
+    from softrice import filtering, vsm
+
+    m = lesson("09_vsm")
+    depth = np.random.default_rng(1).choice([0.1, 0.4, 0.9], size=(24, 24)).astype(np.float32)
+    blurred = filtering.gaussian_blur(vsm.moments(depth, np.float64), 2.0)
+    for i, j in ((0, 0), (11, 7), (23, 12)):
+        d, w = m.footprint(depth, i, j, 2.0)
+        assert abs(w.sum() - 1) < 1e-12 and np.all(np.diff(d) > 0)
+        np.testing.assert_allclose([w @ d, w @ d**2], blurred[i, j], atol=1e-12)
+
+
+def test_09_chebyshev_bounds_visibility_from_above_and_leaks_for_two_occluders():
+    from softrice import vsm
+
+    m = lesson("09_vsm")
+    rng = np.random.default_rng(2)
+    z_f = np.linspace(0.0, 1.0, 201)
+    for _ in range(50):
+        d = np.sort(rng.uniform(0, 1, 3))
+        w = rng.dirichlet(np.ones(3))
+        b = np.broadcast_to([w @ d, w @ d**2], (len(z_f), 2))
+        truth = 1 - m.fraction_below(d, w, z_f)
+        assert np.all(vsm.chebyshev(b, z_f, 0.0) >= truth - 1e-9)
+    d, w = np.array([0.0, 0.695]), np.array([0.25, 0.75])
+    p = vsm.chebyshev(np.array([[w @ d, w @ d**2]]), np.array([1.0]), 1e-5)[0]
+    assert 0.2 < p < 0.35  # the receiver behind both occluders is truly dark
+
+
+def test_09_hand_lookup_is_the_renderers_and_the_leak_is_where_two_occluders_mix():
+    m = lesson("09_vsm")
+    s = m.State(160, 90, 64, 2.0, scene=m.overlapping_casters())
+    s.frame = sr.render(s.scene, 160, 90, cascades=1, shadow_size=64, shadow_filter="vsm",
+                        shadow_blur=2.0)  # fmt: skip
+    vis = s.frame.visibility
+    facing = s.frame.gbuffer.mask & (s.frame.gbuffer.normal[..., 1] > 0.5)
+    for pixel in list(zip(*np.nonzero(facing), strict=True))[::37]:
+        assert abs(m.pixel_prediction(s, pixel)["p_max"] - vis[pixel]) < 1e-5
+    truth = sr.reference.ray_traced_visibility(s.scene, s.frame.gbuffer)
+    ring = m.two_occluders(s.frame, truth)
+    assert ring.sum() > 10 and vis[ring].max() > 0.15
+
+
+def test_10_three_solves_are_hamburger_and_the_representation_has_the_moments():
+    from softrice import msm
+
+    m = lesson("10_msm")
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        d = np.sort(rng.uniform(0, 1, 4))
+        w = rng.dirichlet(np.ones(4))
+        b = (w[:, None] * msm.moments(d, np.float64)).sum(0)
+        z_f = float(rng.uniform(0.05, 0.95))
+        r = m.three_solves(b, z_f, 1e-6)
+        ham = float(msm.hamburger(b, z_f, 1e-6, dtype=np.float64))
+        assert abs(r["s"] - ham) < 1e-7
+        powers = np.vander(r["support"], 5, increasing=True)  # 1, z, ..., z^4
+        np.testing.assert_allclose(r["w"] @ powers, [1, *r["b"]], atol=1e-7)
+
+
+def test_10_msm_does_not_leak_where_vsm_does():
+    m = lesson("10_msm")
+    s = m.State(160, 90, 64, 2.0, 4, 0, scene=m.V9.overlapping_casters())
+    vsm_frame, msm_frame = m.render(s, "vsm"), m.render(s, "msm")
+    truth = sr.reference.ray_traced_visibility(s.scene, vsm_frame.gbuffer)
+    ring = m.V9.two_occluders(vsm_frame, truth)
+    assert ring.sum() > 10
+    v, w = vsm_frame.visibility[ring], msm_frame.visibility[ring]
+    assert v.max() > 0.15 and w.max() < 0.5 * v.max() and w.mean() < 0.25 * v.mean()
