@@ -186,21 +186,50 @@ def _prepare(b, z_f, alpha, depth_bias, dtype, method):
 # --------------------------------------------------------------------------- numba kernels
 
 
+@njit(cache=True, inline="always")
+def _pivots(b1, b2, b3, b4, one, eps, tiny):
+    """LDL^T pivots of the Hankel matrix and their singularity tolerances:
+    (d22, tol22, l32 d22, var2, d33 d22, tol33)."""
+    two = one + one
+    sixteen = two * two * two * two
+    d22 = b2 - b1 * b1
+    tol22 = sixteen * eps * max(b2, tiny)
+    l32d22 = b3 - b1 * b2
+    var2 = b4 - b2 * b2
+    d33d22 = var2 * d22 - l32d22 * l32d22
+    tol33 = sixteen * eps * (b4 * d22 + abs(var2) * b2 + two * abs(l32d22) * b3) + tiny
+    return d22, tol22, l32d22, var2, d33d22, tol33
+
+
+@njit(cache=True, inline="always")
+def _quadratic(b1, b2, zf, d22, inv_d22, l32, d33d22, one):
+    """Solve B c = (1, zf, zf^2) by LDL^T; return c0, c2 and the cancellation-free
+    q = -(c1 +- sqrt(disc)) / 2 of the roots of c0 + c1 z + c2 z^2 (q / c2 and c0 / q)."""
+    zero = one - one
+    two = one + one
+    half = one / two
+    c0 = one
+    c1 = zf - b1
+    c2 = zf * zf - b2 - l32 * c1
+    c1 *= inv_d22
+    c2 *= d22 / d33d22
+    c1 -= l32 * c2
+    c0 -= c1 * b1 + c2 * b2
+    disc = max(c1 * c1 - two * two * c0 * c2, zero)
+    sq = np.sqrt(disc)
+    q = -half * (c1 + sq) if c1 >= zero else -half * (c1 - sq)
+    return c0, c2, q
+
+
 @njit(cache=True)
 def _ham_scalar(b1, b2, b3, b4, zf, one, eps, tiny):
     """Hamburger shadow intensity of biased moments b1..b4 at zf; all scalars one dtype."""
     zero = one - one
     two = one + one
     half = one / two
-    sixteen = two * two * two * two
-    d22 = b2 - b1 * b1
-    tol22 = sixteen * eps * max(b2, tiny)
+    d22, tol22, l32d22, var2, d33d22, tol33 = _pivots(b1, b2, b3, b4, one, eps, tiny)
     if d22 <= tol22:  # a single point at b1
         return one if zf > b1 + np.sqrt(tol22) else zero
-    l32d22 = b3 - b1 * b2
-    var2 = b4 - b2 * b2
-    d33d22 = var2 * d22 - l32d22 * l32d22
-    tol33 = sixteen * eps * (b4 * d22 + abs(var2) * b2 + two * abs(l32d22) * b3) + tiny
     inv_d22 = one / d22
     l32 = l32d22 * inv_d22
     if d33d22 <= tol33:  # two points: roots of z^2 - l32 z + (l32 b1 - b2)
@@ -215,18 +244,8 @@ def _ham_scalar(b1, b2, b3, b4, zf, one, eps, tiny):
         if z_hi < zf:
             s += w_hi
         return s
-    # LDL^T solve of B c = (1, zf, zf^2)
-    c0 = one
-    c1 = zf - b1
-    c2 = zf * zf - b2 - l32 * c1
-    c1 *= inv_d22
-    c2 *= d22 / d33d22
-    c1 -= l32 * c2
-    c0 -= c1 * b1 + c2 * b2
-    # roots of c0 + c1 z + c2 z^2, cancellation-free
-    disc = max(c1 * c1 - two * two * c0 * c2, zero)
-    sq = np.sqrt(disc)
-    q = -half * (c1 + sq) if c1 >= zero else -half * (c1 - sq)
+    # LDL^T solve of B c = (1, zf, zf^2), roots of c0 + c1 z + c2 z^2
+    c0, c2, q = _quadratic(b1, b2, zf, d22, inv_d22, l32, d33d22, one)
     big = one / eps
     if q == zero:
         ra = zero
@@ -259,29 +278,12 @@ def _hausdorff_scalar(b1, b2, b3, b4, zf, one, eps, tiny):
     if zf >= one:
         return s_ham
     # roots of the Hamburger canonical representation: recompute via the same solve
-    d22 = b2 - b1 * b1
-    two = one + one
-    sixteen = two * two * two * two
-    if d22 <= sixteen * eps * max(b2, tiny):
+    d22, tol22, l32d22, var2, d33d22, tol33 = _pivots(b1, b2, b3, b4, one, eps, tiny)
+    if d22 <= tol22 or d33d22 <= tol33:
         return s_ham
-    l32d22 = b3 - b1 * b2
-    var2 = b4 - b2 * b2
-    d33d22 = var2 * d22 - l32d22 * l32d22
-    if d33d22 <= sixteen * eps * (b4 * d22 + abs(var2) * b2 + two * abs(l32d22) * b3) + tiny:
-        return s_ham
-    half = one / two
     inv_d22 = one / d22
     l32 = l32d22 * inv_d22
-    c0 = one
-    c1 = zf - b1
-    c2 = zf * zf - b2 - l32 * c1
-    c1 *= inv_d22
-    c2 *= d22 / d33d22
-    c1 -= l32 * c2
-    c0 -= c1 * b1 + c2 * b2
-    disc = max(c1 * c1 - two * two * c0 * c2, zero)
-    sq = np.sqrt(disc)
-    q = -half * (c1 + sq) if c1 >= zero else -half * (c1 - sq)
+    c0, c2, q = _quadratic(b1, b2, zf, d22, inv_d22, l32, d33d22, one)
     big = one / eps
     if q == zero:
         return s_ham
