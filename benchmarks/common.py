@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import resource
 import statistics
 import subprocess
@@ -189,3 +190,43 @@ def run_worker(script: Path, args: list[str], env: dict[str, str], timeout: floa
 
 def write_result(path: str, result: dict) -> None:
     Path(path).write_text(json.dumps(result))
+
+
+# --- reporting (shared by shadows.py and filterable.py) ---------------------------------
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def load_average() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def format_table(head: list[str], body: list[list[str]], markdown: bool) -> str:
+    if markdown:
+        lines = [head, ["---"] * len(head), *body]
+        return "\n".join("| " + " | ".join(cells) + " |" for cells in lines)
+    widths = [max(len(row[i]) for row in [head, *body]) for i in range(len(head))]
+    lines = [head, ["-" * w for w in widths], *body]
+    return "\n".join("  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in lines)
+
+
+def ratio(value: float, base: float) -> str:
+    return f"{value / base:.2f}" if base > 0 and np.isfinite(value) else "—"
+
+
+def same_view(a, b) -> bool:
+    """Do two frames have bit-identical G-buffers (so one ground truth serves both)?"""
+    ga, gb = a.gbuffer, b.gbuffer
+    return (
+        np.array_equal(ga.position, gb.position, equal_nan=True)
+        and np.array_equal(ga.normal, gb.normal, equal_nan=True)
+        and np.array_equal(ga.triangle, gb.triangle)
+    )

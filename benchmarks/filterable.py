@@ -60,7 +60,11 @@ import numba
 import numpy as np
 
 import softrice
-from softrice import msm, reference, transforms
+from softrice import msm, reference
+from softrice.filterable import sample_cascade
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import cpu_model, format_table, load_average, ratio, same_view  # noqa: E402
 
 EDGE_RADIUS = 2
 MOMENT_TECHNIQUES = ("vsm", "msm", "msm16")
@@ -96,20 +100,6 @@ def grid(quick: bool) -> list[Setting]:
 # --- the machine ---------------------------------------------------------------------------
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
-
-
-def load_average() -> str:
-    return " ".join(f"{x:.2f}" for x in os.getloadavg())
-
-
 def environment_lines(args: argparse.Namespace) -> list[str]:
     return [
         f"date: {datetime.now(UTC):%Y-%m-%d %H:%M} UTC",
@@ -128,16 +118,6 @@ def render(scene, setting: Setting, args: argparse.Namespace):
         scene, args.width, args.height, partition="sdsm", cascades=4, shadow_size=1024,
         shadow_filter=setting.filter, **setting.options,
     )  # fmt: skip
-
-
-def same_view(a, b) -> bool:
-    """Bit-identical G-buffers, so one ground truth serves both frames."""
-    ga, gb = a.gbuffer, b.gbuffer
-    return (
-        np.array_equal(ga.position, gb.position, equal_nan=True)
-        and np.array_equal(ga.normal, gb.normal, equal_nan=True)
-        and np.array_equal(ga.triangle, gb.triangle)
-    )
 
 
 def checked_render(scene, setting: Setting, args, first):
@@ -190,21 +170,6 @@ def measure(scene, settings: list[Setting], args, first, truth) -> tuple[list[di
 # --- MSM precision -------------------------------------------------------------------------
 
 
-def bilinear(moments: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Bilinear interpolation of (H, W, k) moments at continuous texel coordinates, clamped at
-    the border; the same arithmetic as ``softrice.filterable``'s lookup (float64 weights)."""
-    size_v, size_u = moments.shape[:2]
-    x, y = u - 0.5, v - 0.5
-    x0, y0 = np.floor(x), np.floor(y)
-    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    i0 = np.clip(y0.astype(np.int64), 0, size_v - 1)
-    j0 = np.clip(x0.astype(np.int64), 0, size_u - 1)
-    i1, j1 = np.minimum(i0 + 1, size_v - 1), np.minimum(j0 + 1, size_u - 1)
-    top = (1 - fx) * moments[i0, j0] + fx * moments[i0, j1]
-    bottom = (1 - fx) * moments[i1, j0] + fx * moments[i1, j1]
-    return (1 - fy) * top + fy * bottom
-
-
 def sampled_moments(frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per covered pixel of a used cascade: bilinear moments (N, 4) float64, biased window
     depth z_f (N,), and the (N, 2) pixel indices."""
@@ -214,12 +179,9 @@ def sampled_moments(frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         sel = shadows.index == c.index
         if c.skipped or not sel.any():
             continue
-        clip = transforms.to_clip(gbuffer.position[sel].astype(np.float64), c.matrix)
-        ndc = clip[:, :3] / clip[:, 3:]
-        u = (ndc[:, 0] + 1) * 0.5 * c.size
-        v = (1 - ndc[:, 1]) * 0.5 * c.size
-        parts_z.append((ndc[:, 2] + 1) * 0.5 - DEPTH_BIAS)
-        parts_b.append(bilinear(c.moments, u, v))
+        b, z_f = sample_cascade(gbuffer, c, sel, DEPTH_BIAS)  # as the render's lookup
+        parts_b.append(b)
+        parts_z.append(z_f)
         parts_ij.append(np.argwhere(sel))
     return np.concatenate(parts_b), np.concatenate(parts_z), np.concatenate(parts_ij)
 
@@ -263,10 +225,6 @@ def precision_rows(frames: dict, truth: np.ndarray, light_direction) -> list[dic
 # --- tables --------------------------------------------------------------------------------
 
 
-def ratio(value: float, base: float) -> str:
-    return f"{value / base:.2f}" if base > 0 and np.isfinite(value) else "—"
-
-
 def both(row: dict, key: str, scale: float) -> str:
     """``median (min)`` of a timed quantity, scaled."""
     return f"{scale * row[key]:.0f} ({scale * row[key + '_min']:.0f})"
@@ -303,15 +261,6 @@ def precision_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
             replica,
         ])  # fmt: skip
     return head, body
-
-
-def format_table(head: list[str], body: list[list[str]], markdown: bool) -> str:
-    if markdown:
-        lines = [head, ["---"] * len(head), *body]
-        return "\n".join("| " + " | ".join(cells) + " |" for cells in lines)
-    widths = [max(len(row[i]) for row in [head, *body]) for i in range(len(head))]
-    lines = [head, ["-" * w for w in widths], *body]
-    return "\n".join("  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in lines)
 
 
 # --- main ----------------------------------------------------------------------------------

@@ -54,6 +54,9 @@ import softrice
 from softrice import reference
 from softrice.cascades import texel_density
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import cpu_model, format_table, load_average, ratio, same_view  # noqa: E402
+
 PARTITIONS = ("pssm", "sdsm", "sheared-sdsm")
 STAGES = ("fit", "reduce", "shadow_maps", "lookup")
 EDGE_RADIUS = 2
@@ -86,16 +89,6 @@ def grid(quick: bool) -> list[Setting]:
 # --- the machine ---------------------------------------------------------------------------
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
-
-
 def git_commit() -> str:
     """The commit of the checkout, and whether softrice/ has uncommitted changes."""
     root = Path(__file__).resolve().parent.parent
@@ -119,10 +112,6 @@ def source_digest() -> str:
 def _git(root: Path, *args: str) -> str:
     out = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=10)
     return out.stdout.strip()
-
-
-def load_average() -> str:
-    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def threading_layer() -> str:
@@ -152,16 +141,6 @@ def render(scene: softrice.Scene, setting: Setting, args: argparse.Namespace):
         scene, args.width, args.height, partition=setting.partition,
         cascades=setting.cascades, shadow_size=setting.size, shadow_filter=setting.filter,
     )  # fmt: skip
-
-
-def same_view(a, b) -> bool:
-    """Do two frames have bit-identical G-buffers (so one ground truth serves both)?"""
-    ga, gb = a.gbuffer, b.gbuffer
-    return (
-        np.array_equal(ga.position, gb.position, equal_nan=True)
-        and np.array_equal(ga.normal, gb.normal, equal_nan=True)
-        and np.array_equal(ga.triangle, gb.triangle)
-    )
 
 
 def shadow_stages(frame) -> dict[str, float]:
@@ -240,10 +219,6 @@ def summarize(stages: list[dict[str, float]]) -> dict[str, float]:
 # --- tables --------------------------------------------------------------------------------
 
 
-def ratio(value: float, base: float) -> str:
-    return f"{value / base:.2f}" if base > 0 and np.isfinite(value) else "—"
-
-
 def error_table(rows: list[dict], base: dict) -> tuple[list[str], list[list[str]]]:
     head = ["setting", "disagree %", "false shadow %", "leak %", "texels/px", "undersampled %",
             "disagree / base"]  # fmt: skip
@@ -267,15 +242,6 @@ def time_cells(r: dict, base: dict) -> list[str]:
     ratios = f"{ratio(r['shadow'], base['shadow'])} ({ratio(r['shadow_min'], base['shadow_min'])})"
     stages = [f"{ms[s]:.0f}" for s in STAGES]
     return [r["setting"].label, *stages, spread, ratios, f"{ms['frame']:.0f}", f"{r['drawn']:,}"]
-
-
-def format_table(head: list[str], body: list[list[str]], markdown: bool) -> str:
-    if markdown:
-        lines = [head, ["---"] * len(head), *body]
-        return "\n".join("| " + " | ".join(cells) + " |" for cells in lines)
-    widths = [max(len(row[i]) for row in [head, *body]) for i in range(len(head))]
-    lines = [head, ["-" * w for w in widths], *body]
-    return "\n".join("  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in lines)
 
 
 def report(rows: list[dict], args: argparse.Namespace) -> None:

@@ -53,7 +53,7 @@ def render_moment_maps(shadows, technique: str, sigma: float) -> None:
         c.moments = moment_map(samples, technique, sigma)
 
 
-def _bilinear(moments: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+def bilinear(moments: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Bilinear interpolation of (H, W, k) at continuous texel coordinates (clamped)."""
     size_v, size_u = moments.shape[:2]
     x, y = u - 0.5, v - 0.5
@@ -65,6 +65,17 @@ def _bilinear(moments: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     top = (1 - fx) * moments[i0, j0] + fx * moments[i0, j1]
     bottom = (1 - fx) * moments[i1, j0] + fx * moments[i1, j1]
     return (1 - fy) * top + fy * bottom
+
+
+def sample_cascade(gbuffer, cascade, sel: np.ndarray, depth_bias: float = 0.0):
+    """The filtered moments (N, k) float64 and the biased fragment depths z_f (N,) of the
+    G-buffer pixels ``sel`` (a mask) in ``cascade``'s moment map: each pixel's point is
+    projected into the map and its moments interpolated bilinearly."""
+    clip = transforms.to_clip(gbuffer.position[sel].astype(np.float64), cascade.matrix)
+    ndc = clip[:, :3] / clip[:, 3:]
+    u = (ndc[:, 0] + 1) * 0.5 * cascade.size
+    v = (1 - ndc[:, 1]) * 0.5 * cascade.size
+    return bilinear(cascade.moments, u, v), (ndc[:, 2] + 1) * 0.5 - depth_bias
 
 
 def moment_visibility(
@@ -99,12 +110,7 @@ def moment_visibility(
         sel = shadows.index == c.index
         if c.skipped or not sel.any():
             continue
-        clip = transforms.to_clip(gbuffer.position[sel].astype(np.float64), c.matrix)
-        ndc = clip[:, :3] / clip[:, 3:]
-        u = (ndc[:, 0] + 1) * 0.5 * c.size
-        v = (1 - ndc[:, 1]) * 0.5 * c.size
-        z_f = (ndc[:, 2] + 1) * 0.5 - depth_bias
-        b = _bilinear(c.moments, u, v)
+        b, z_f = sample_cascade(gbuffer, c, sel, depth_bias)
         if technique == "vsm":
             vis = vsm.vsm_visibility(b, z_f, min_variance, bleeding)
         else:
