@@ -1,16 +1,21 @@
 """``softrice.render``: a scene in, a :class:`Frame` of every buffer out.
 
-The stages follow the design's pipeline: the camera view is rasterized into a visibility
-buffer (``raster.py``), interpolated into a G-buffer (``gbuffer.py``) and shaded
-(``deferred.py``). Shadow maps (partition, cascades, filters) and obscurance plug into this
-function in later stages of the project; until a technique is chosen, the frame is
-unshadowed (visibility 1) and unobscured (obscurance 0) where there is geometry.
+The stages follow the design's pipeline, one module each: the camera view is rasterized
+into a visibility buffer (``raster.py``) and interpolated into a G-buffer (``gbuffer.py``);
+cascaded shadow maps give each pixel its light visibility (``cascades.py`` with ``pcf.py``
+or the filterable maps of ``filterable.py``); volumetric obscurance works on the camera's
+depth buffer (``obscurance/``); the deferred stage shades it all (``deferred.py``). Each
+stage is timed (``frame.timings``) and can report progress; a stage the settings do not
+ask for does no work (no shadows: visibility 1; no obscurance: 0). Lesson 16 walks
+through it on the sushi bar.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +33,8 @@ from softrice.transforms import to_clip
 
 PARTITIONS = ("pssm", "sdsm", "sheared-sdsm")
 SHADOW_FILTERS = (None, "hard", "pcf", "vsm", "msm", "msm16")
-OBSCURANCES = (None,)
+OBSCURANCES = (None, "ls", "as", "mbvo")
+OBSCURANCE_RAMPS = ("continuous", "slide")
 
 
 @dataclass
@@ -57,7 +63,7 @@ class Frame:
         g = self.gbuffer
         depth = np.where(g.mask, g.depth, np.nan)
         return {
-            "image": to_display(self.image, background=images.BACKGROUND),
+            "image": to_display(self.image, self._exposure, background=images.BACKGROUND),
             "depth": images.depth_to_grey(depth, empty=None),
             "view_depth": images.depth_to_grey(_log(g.view_depth), empty=None),
             "normal": images.normals_to_rgb(g.normal),
@@ -65,8 +71,14 @@ class Frame:
             "triangle": images.ids_to_rgb(g.triangle),
             "mesh": images.ids_to_rgb(g.mesh),
             "visibility": images.colormap(self.visibility, "heat", 0.0, 1.0),
+            # grey = 1 - obscurance: white where open, mid grey on a flat surface (0.5)
+            "obscurance": images.depth_to_grey(self.obscurance, empty=None, lo=0.0, hi=1.0),
             **self._shadow_views(),
         }
+
+    @property
+    def _exposure(self) -> float:
+        return float(self.settings.get("exposure", 1.0))
 
     def _shadow_views(self) -> dict[str, np.ndarray]:
         if self.shadows is None or not self.shadows.cascades:
@@ -180,6 +192,121 @@ def _check_shadow_options(cascades: int, shadow_size: int) -> None:
         )
 
 
+#: Named settings of ``render`` (its keyword arguments), from the speed/accuracy measurements
+#: of ``softrice tradeoff`` (see README, "Recommended settings"). "balanced" is the look of
+#: ``softrice render`` without options: SDSM + MSM + MBVO.
+PRESETS: dict[str, dict[str, object]] = {
+    "fast": {
+        "partition": "sdsm", "cascades": 2, "shadow_size": 512, "shadow_filter": "hard",
+        "obscurance": "as",
+    },
+    "balanced": {
+        "partition": "sdsm", "cascades": 4, "shadow_size": 1024, "shadow_filter": "msm",
+        "obscurance": "mbvo",
+    },
+    "accurate": {
+        "partition": "sdsm", "cascades": 4, "shadow_size": 2048, "shadow_filter": "msm",
+        "shadow_msaa": 4, "obscurance": "ls", "obscurance_samples": 256,
+    },
+}  # fmt: skip
+
+Progress = Callable[[str], None]
+
+
+def _quiet(message: str) -> None:
+    pass
+
+
+def _check_obscurance_options(radius, samples) -> None:
+    if radius is not None:
+        ok = isinstance(radius, int | float) and not isinstance(radius, bool)
+        if not ok or not (math.isfinite(radius) and radius > 0):
+            raise ValueError(
+                f"obscurance_radius must be a positive number of metres (or None for 5 % of "
+                f"the median view depth), got {radius!r}"
+            )
+    ok = isinstance(samples, int) and not isinstance(samples, bool)
+    if not ok or not 1 <= samples <= 100_000:
+        raise ValueError(f"obscurance_samples must be a whole number 1..100000, got {samples!r}")
+
+
+def _shadow_stage(scene, gbuffer, aspect, timings, progress, options):
+    """Cascaded shadow maps and the per-pixel visibility: (visibility, cascade, shadows)."""
+    o = options
+    shadow_filter = o["shadow_filter"]
+    mask = gbuffer.mask
+    if shadow_filter is None:
+        lit = np.where(mask, 1.0, np.nan).astype(np.float32)
+        return lit, np.full(mask.shape, -1, np.int8), None
+    moments = shadow_filter in TECHNIQUES
+    if o["shadow_msaa"] not in (1, 4, 8) or (o["shadow_msaa"] > 1 and not moments):
+        raise ValueError(
+            f"shadow_msaa must be 1, 4 or 8 (above 1 only for vsm, msm, msm16), "
+            f"got {o['shadow_msaa']!r} with shadow_filter={shadow_filter!r}"
+        )
+    progress(f"shadow maps: {o['partition']}, {o['cascades']} cascades of "
+             f"{o['shadow_size']}² texels")  # fmt: skip
+    shadows = build_cascades(
+        scene, gbuffer, aspect, o["partition"], o["cascades"], o["shadow_size"], lam=o["lam"],
+        stabilize=o["stabilize"], splits=o["splits"], blend=o["blend"], samples=o["shadow_msaa"],
+    )  # fmt: skip
+    for stage, seconds in shadows.timings.items():
+        timings[f"shadow_{stage}"] = seconds
+    t = time.perf_counter()
+    if moments:
+        progress(f"shadow filter: {shadow_filter} moments, blur sigma {o['shadow_blur']} texels")
+        render_moment_maps(shadows, shadow_filter, o["shadow_blur"])
+        timings["shadow_filter"] = time.perf_counter() - t
+        t = time.perf_counter()
+        progress("shadow lookup")
+        visibility = moment_visibility(
+            gbuffer, shadows, scene.light.direction, shadow_filter, alpha=o["msm_alpha"],
+            depth_bias=o["moment_depth_bias"], min_variance=o["vsm_min_variance"],
+            bleeding=o["vsm_bleeding"],
+        )  # fmt: skip
+    else:
+        progress(f"shadow lookup: {shadow_filter}")
+        visibility = cascade_visibility(
+            gbuffer, shadows, scene.light.direction, shadow_filter, blend=o["blend"],
+            kernel=o["pcf_kernel"], radius=o["pcf_radius"], taps=o["pcf_taps"], bias=o["bias"],
+            seed=o["seed"],
+        )  # fmt: skip
+    timings["shadow_lookup"] = time.perf_counter() - t
+    return visibility, shadows.index, shadows
+
+
+def _obscurance_stage(scene, gbuffer, timings, progress, options):
+    """Volumetric obscurance of the camera's depth buffer: (obscurance, radius used)."""
+    method = options["obscurance"]
+    mask = gbuffer.mask
+    if method is None:
+        return np.where(mask, 0.0, np.nan).astype(np.float32), None
+    from softrice.obscurance import default_radius
+
+    t = time.perf_counter()
+    depth, fov = gbuffer.view_depth, scene.camera.fov_y
+    radius = options["obscurance_radius"]
+    radius = default_radius(depth) if radius is None else float(radius)
+    if method == "ls":
+        from softrice.obscurance.line_sampling import line_sampling
+
+        n = options["obscurance_samples"]
+        progress(f"obscurance: line sampling, {n} samples, radius {radius:.3g} m")
+        result = line_sampling(depth, radius, fov, samples=n, seed=options["seed"])
+    elif method == "as":
+        from softrice.obscurance.area_sampling import area_sampling
+
+        progress(f"obscurance: area sampling, radius {radius:.3g} m")
+        result = area_sampling(depth, radius, fov)
+    else:
+        from softrice.obscurance.mbvo import mbvo
+
+        progress(f"obscurance: MBVO ({options['obscurance_ramp']} ramp), radius {radius:.3g} m")
+        result = mbvo(depth, radius, fov, ramp=options["obscurance_ramp"])
+    timings["obscurance"] = time.perf_counter() - t
+    return np.where(mask, result, np.nan).astype(np.float32), radius
+
+
 def render(
     scene: Scene,
     width: int = 1280,
@@ -207,6 +334,12 @@ def render(
     moment_depth_bias: float = 1e-4,
     vsm_min_variance: float = 1e-5,
     vsm_bleeding: float = 0.0,
+    obscurance_radius: float | None = None,
+    obscurance_samples: int = 32,
+    obscurance_ramp: str = "continuous",
+    ambient: float = 0.25,
+    exposure: float = 1.0,
+    progress: Progress | None = None,
 ) -> Frame:
     """Render ``scene`` from its camera into a :class:`Frame`.
 
@@ -220,7 +353,14 @@ def render(
     "msm" | "msm16", ``filterable.py``): ``shadow_msaa`` samples per texel (1, 4, 8), a
     Gaussian ``shadow_blur`` (sigma in texels), ``msm_alpha`` (moment bias; None: 3e-6 for
     float32, 3e-5 for 16 bits), ``moment_depth_bias``, ``vsm_min_variance``,
-    ``vsm_bleeding``. ``obscurance``: not implemented yet (None).
+    ``vsm_bleeding``.
+    Obscurance (``softrice/obscurance/``): ``obscurance`` None | "ls" (line sampling,
+    ``obscurance_samples`` per pixel, rotated per pixel from ``seed``) | "as" (area
+    sampling) | "mbvo" (moment-based, ``obscurance_ramp`` "continuous" | "slide"), with a
+    sphere of ``obscurance_radius`` metres (None: 5 % of the median view depth).
+    Shading (``deferred.py``): ``ambient`` sky strength; ``exposure`` scales the PNG views.
+    ``progress``: called with a one-line message at the start of each stage.
+    ``PRESETS`` holds named sets of these options (``render(scene, **PRESETS["fast"])``).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a softrice.Scene, got {type(scene).__name__}")
@@ -228,79 +368,50 @@ def render(
     _choice("partition", partition, PARTITIONS)
     _choice("shadow_filter", shadow_filter, SHADOW_FILTERS)
     _choice("obscurance", obscurance, OBSCURANCES)
+    _choice("obscurance_ramp", obscurance_ramp, OBSCURANCE_RAMPS)
     _check_shadow_options(cascades, shadow_size)
+    _check_obscurance_options(obscurance_radius, obscurance_samples)
+    for name, value in (("ambient", ambient), ("exposure", exposure)):
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+    options = dict(locals())
+    progress = progress or _quiet
     timings: dict[str, float] = {}
+
     t = time.perf_counter()
     geometry = scene.merged()
     camera = scene.camera
+    progress(f"raster: {geometry.triangle_count:,} triangles at {width}x{height}")
     clip = to_clip(geometry.positions, camera.view_projection(width / height))
     raster = rasterize(clip, geometry.faces, width, height, samples=samples, threads=threads)
     timings["raster"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    progress("gbuffer")
     gbuffer = build_gbuffer(raster, geometry, camera.view, eye=camera.position)
     timings["gbuffer"] = time.perf_counter() - t
 
-    mask = gbuffer.mask
-    shadows = None
-    if shadow_filter is None:
-        visibility = np.where(mask, 1.0, np.nan).astype(np.float32)
-        cascade = np.full(mask.shape, -1, np.int8)
-    else:
-        moments = shadow_filter in TECHNIQUES
-        if shadow_msaa not in (1, 4, 8) or (shadow_msaa > 1 and not moments):
-            raise ValueError(
-                f"shadow_msaa must be 1, 4 or 8 (above 1 only for vsm, msm, msm16), "
-                f"got {shadow_msaa!r} with shadow_filter={shadow_filter!r}"
-            )
-        shadows = build_cascades(
-            scene, gbuffer, width / height, partition, cascades, shadow_size, lam=lam,
-            stabilize=stabilize, splits=splits, blend=blend, samples=shadow_msaa,
-        )  # fmt: skip
-        for stage, seconds in shadows.timings.items():
-            timings[f"shadow_{stage}"] = seconds
-        t = time.perf_counter()
-        if moments:
-            render_moment_maps(shadows, shadow_filter, shadow_blur)
-            timings["shadow_filter"] = time.perf_counter() - t
-            t = time.perf_counter()
-            visibility = moment_visibility(
-                gbuffer, shadows, scene.light.direction, shadow_filter, alpha=msm_alpha,
-                depth_bias=moment_depth_bias, min_variance=vsm_min_variance,
-                bleeding=vsm_bleeding,
-            )  # fmt: skip
-        else:
-            visibility = cascade_visibility(
-                gbuffer, shadows, scene.light.direction, shadow_filter, blend=blend,
-                kernel=pcf_kernel, radius=pcf_radius, taps=pcf_taps, bias=bias, seed=seed,
-            )  # fmt: skip
-        cascade = shadows.index
-        timings["shadow_lookup"] = time.perf_counter() - t
+    visibility, cascade, shadows = _shadow_stage(
+        scene, gbuffer, width / height, timings, progress, options
+    )
+    obscurance_buf, radius = _obscurance_stage(scene, gbuffer, timings, progress, options)
 
     t = time.perf_counter()
-    obscurance_buf = np.where(mask, 0.0, np.nan).astype(np.float32)
-    image = shade(gbuffer, scene.light, visibility, obscurance_buf)
+    progress("shading")
+    image = shade(gbuffer, scene.light, visibility, obscurance_buf, ambient=ambient)
     timings["shading"] = time.perf_counter() - t
     settings = {
         "scene": scene.name,
-        "width": width,
-        "height": height,
-        "samples": samples,
-        "partition": partition,
-        "cascades": cascades,
-        "shadow_size": shadow_size,
-        "shadow_filter": shadow_filter,
-        "obscurance": obscurance,
-        "seed": seed,
-        "lam": lam,
-        "stabilize": stabilize,
-        "splits": splits,
-        "blend": blend,
-        "pcf_kernel": pcf_kernel,
-        "pcf_radius": pcf_radius,
-        "pcf_taps": pcf_taps,
-        "shadow_msaa": shadow_msaa,
-        "shadow_blur": shadow_blur,
+        **{k: options[k] for k in _SETTINGS},
+        "obscurance_radius": radius,
     }
     return Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings, raster,
                  shadows)  # fmt: skip
+
+
+_SETTINGS = (
+    "width", "height", "samples", "partition", "cascades", "shadow_size", "shadow_filter",
+    "obscurance", "seed", "lam", "stabilize", "splits", "blend", "pcf_kernel", "pcf_radius",
+    "pcf_taps", "shadow_msaa", "shadow_blur", "msm_alpha", "moment_depth_bias",
+    "obscurance_samples", "obscurance_ramp", "ambient", "exposure",
+)  # fmt: skip
