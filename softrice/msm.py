@@ -74,6 +74,10 @@ Numerical guard (degenerate input), documented with the math:
 * NaN moments or a NaN ``z_f`` (an empty texel or pixel) give ``s = 0`` (lit). Every result
   is clipped to [0, 1]; no path returns NaN.
 
+``canonical_representation(b, z_p)`` returns the supports and weights of steps 2-3 themselves
+(with the same singular-moment guards: one point, two nodes), for expectations
+``sum_i w_i f(z_i)`` of other functions than the step (MBVO, ``softrice.obscurance.mbvo``).
+
 Two implementations with the same arithmetic: ``method="numba"`` (a ``prange`` kernel, the
 default and faster one) and ``method="numpy"`` (vectorised over ``(..., 4)``, easier to
 step through). Lessons: 10_msm (the algorithm), 11_msm_filtering (filtered moments),
@@ -337,6 +341,86 @@ def _kernel(b, z_f, alpha, depth_bias, one, eps, tiny, hausdorff, out):
             out[i] = _ham_scalar(b1, b2, b3, b4, zf, one, eps, tiny)
 
 
+@njit(cache=True)
+def _canonical_scalar(b1, b2, b3, b4, zp, one, eps, tiny, out_z, out_w):
+    """Canonical representation through zp of biased moments b1..b4: supports
+    ``out_z = (zp, z1, z2)`` (z1 <= z2) and weights ``out_w``; singular cases as in
+    :func:`_ham_scalar` (a point: weight 1 on b1; two points: the two nodes)."""
+    zero = one - one
+    half = one / (one + one)
+    out_z[0] = zp
+    out_w[0] = zero
+    d22, tol22, l32d22, var2, d33d22, tol33 = _pivots(b1, b2, b3, b4, one, eps, tiny)
+    if d22 <= tol22:  # a single point at b1
+        out_z[1] = b1
+        out_z[2] = b1
+        out_w[1] = one
+        out_w[2] = zero
+        return
+    inv_d22 = one / d22
+    l32 = l32d22 * inv_d22
+    if d33d22 <= tol33:  # two points: roots of z^2 - l32 z + (l32 b1 - b2)
+        m = half * l32
+        r = np.sqrt((m - b1) * (m - b1) + d22)
+        z_lo = m - r
+        z_hi = m + r
+        w_hi = min(max((b1 - z_lo) / (z_hi - z_lo), zero), one)
+        out_z[1] = z_lo
+        out_z[2] = z_hi
+        out_w[1] = one - w_hi
+        out_w[2] = w_hi
+        return
+    c0, c2, q = _quadratic(b1, b2, zp, d22, inv_d22, l32, d33d22, one)
+    big = one / eps
+    if q == zero:
+        ra = zero
+        rb = zero
+    else:
+        ra = q / c2 if c2 != zero else big
+        rb = c0 / q
+    ra = min(max(ra, -big), big)
+    rb = min(max(rb, -big), big)
+    z1 = min(ra, rb)
+    z2 = max(ra, rb)
+    # Lagrange weights w_k = E[prod_{m != k} (z - z_m)] / prod_{m != k} (z_k - z_m)
+    w0 = (z1 * z2 - b1 * (z1 + z2) + b2) / ((zp - z1) * (zp - z2))
+    w1 = (zp * z2 - b1 * (zp + z2) + b2) / ((z1 - zp) * (z1 - z2))
+    w2 = (zp * z1 - b1 * (zp + z1) + b2) / ((z2 - zp) * (z2 - z1))
+    if not (w0 == w0 and w1 == w1 and w2 == w2):  # unreachable for finite input
+        out_z[1] = b1
+        out_z[2] = b1
+        out_w[1] = one
+        out_w[2] = zero
+        return
+    out_z[1] = z1
+    out_z[2] = z2
+    out_w[0] = min(max(w0, zero), one)
+    out_w[1] = min(max(w1, zero), one)
+    out_w[2] = min(max(w2, zero), one)
+
+
+@njit(cache=True, parallel=True)
+def _canonical_kernel(b, z_p, alpha, one, eps, tiny, out_z, out_w):
+    half = one / (one + one)
+    keep = one - alpha
+    ab = alpha * half
+    for i in prange(z_p.shape[0]):
+        b1 = b[i, 0]
+        b2 = b[i, 1]
+        b3 = b[i, 2]
+        b4 = b[i, 3]
+        zp = z_p[i]
+        if not (b1 == b1 and b2 == b2 and b3 == b3 and b4 == b4 and zp == zp):
+            for k in range(3):
+                out_z[i, k] = np.nan
+                out_w[i, k] = np.nan
+            continue
+        _canonical_scalar(
+            keep * b1 + ab, keep * b2 + ab, keep * b3 + ab, keep * b4 + ab, zp, one, eps, tiny,
+            out_z[i], out_w[i],
+        )  # fmt: skip
+
+
 # --------------------------------------------------------------------------- numpy path
 
 
@@ -473,6 +557,30 @@ def hausdorff(
     cases give the Hamburger answer, which is also a valid (looser) lower bound.
     """
     return _run(b, z_f, alpha, depth_bias, dtype, method, hausdorff=True)
+
+
+def canonical_representation(
+    b, z_p, *, alpha: float = 3e-5, dtype=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The canonical three-point representation through ``z_p`` of moments ``b`` (biased
+    here by ``alpha`` as :func:`hamburger` does): steps 1-3 of the module docstring.
+
+    Returns ``(z, w)``, both of shape ``broadcast(b.shape[:-1], z_p.shape) + (3,)`` in
+    ``dtype`` (default ``b``'s float dtype): supports ``z[..., 0] = z_p`` and
+    ``z[..., 1] <= z[..., 2]``, weights ``w >= 0`` with ``sum_i w_i z_i^j = b'_j`` for
+    j = 0..4 (the biased moments). Used by MBVO (``softrice.obscurance.mbvo``) to take
+    expectations ``E f = sum_i w_i f(z_i)``. Singular moments (the module's guards): a single
+    point gives ``z = (z_p, b1, b1)``, ``w = (0, 1, 0)``; two points give the two nodes with
+    ``w[..., 0] = 0``. NaN in ``b`` or ``z_p`` gives NaN supports and weights.
+    """
+    b, z_p, alpha, _, dt, shape = _prepare(b, z_p, alpha, 0.0, dtype, "numba")
+    one = dt.type(1)
+    eps = dt.type(np.finfo(dt).eps)
+    tiny = dt.type(np.finfo(dt).tiny)
+    out_z = np.empty((z_p.shape[0], 3), dtype=dt)
+    out_w = np.empty((z_p.shape[0], 3), dtype=dt)
+    _canonical_kernel(b, z_p, alpha, one, eps, tiny, out_z, out_w)
+    return out_z.reshape(*shape, 3), out_w.reshape(*shape, 3)
 
 
 def quantize(b) -> np.ndarray:

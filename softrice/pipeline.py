@@ -34,7 +34,7 @@ from softrice.transforms import to_clip
 PARTITIONS = ("pssm", "sdsm", "sheared-sdsm")
 SHADOW_FILTERS = (None, "hard", "pcf", "vsm", "msm", "msm16")
 OBSCURANCES = (None, "ls", "as", "mbvo")
-OBSCURANCE_RAMPS = ("continuous", "slide")
+OBSCURANCE_RAMPS = ("continuous", "slide", "sphere")
 
 
 @dataclass
@@ -356,7 +356,7 @@ def render(
     ``vsm_bleeding``.
     Obscurance (``softrice/obscurance/``): ``obscurance`` None | "ls" (line sampling,
     ``obscurance_samples`` per pixel, rotated per pixel from ``seed``) | "as" (area
-    sampling) | "mbvo" (moment-based, ``obscurance_ramp`` "continuous" | "slide"), with a
+    sampling) | "mbvo" (moment-based, ``obscurance_ramp`` "continuous" | "slide" | "sphere"), with a
     sphere of ``obscurance_radius`` metres (None: 5 % of the median view depth).
     Shading (``deferred.py``): ``ambient`` sky strength; ``exposure`` scales the PNG views.
     ``progress``: called with a one-line message at the start of each stage.

@@ -1,0 +1,275 @@
+"""Area sampling (softrice.obscurance.area_sampling): footprint statistics and the V_c term.
+
+References used here, independent of the code under test: a float64 brute-force box mipmap
+and bilinear lookup written out with loops, numerical integration of the chord, the seed's
+literal V_c formula, and analytic facts (a camera-facing plane gives 0.5, a depth step moves
+the near side below 0.5 and the far side above it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from softrice.obscurance import area_sampling as AS
+from softrice.obscurance._common import focal_pixels
+
+FOV = 60.0
+DTYPES = (np.float32, np.float64)
+
+
+def plane(h=54, w=96, depth=3.0):
+    return np.full((h, w), depth)
+
+
+def step_image(h=54, w=96, near=2.0, far=3.0):
+    d = np.full((h, w), near)
+    d[:, w // 2 :] = far
+    return d
+
+
+# --------------------------------------------------------------------------- footprint
+
+
+def brute_level(img: np.ndarray, k: int) -> np.ndarray:
+    """Level k of a power-of-two image: the mean of each 2^k x 2^k block, float64."""
+    s = 2**k
+    h, w = img.shape[0] // s, img.shape[1] // s
+    out = np.zeros((h, w, img.shape[2]))
+    for a in range(h):
+        for b in range(w):
+            out[a, b] = img[a * s : (a + 1) * s, b * s : (b + 1) * s].mean(axis=(0, 1))
+    return out
+
+
+def brute_bilinear(level: np.ndarray, x: float, y: float) -> np.ndarray:
+    """Bilinear sample at texel coordinates (x, y), clamp to edge, float64."""
+    h, w = level.shape[:2]
+    x = min(max(x, 0.0), w - 1.0)
+    y = min(max(y, 0.0), h - 1.0)
+    x0, y0 = int(math.floor(x)), int(math.floor(y))
+    x1, y1 = min(x0 + 1, w - 1), min(y0 + 1, h - 1)
+    fx, fy = x - x0, y - y0
+    top = (1 - fx) * level[y0, x0] + fx * level[y0, x1]
+    bot = (1 - fx) * level[y1, x0] + fx * level[y1, x1]
+    return (1 - fy) * top + fy * bot
+
+
+def brute_lookup(img: np.ndarray, level: float, i: int, j: int) -> np.ndarray:
+    """Trilinear lookup at pixel (i, j): bilinear in levels floor(L), floor(L) + 1."""
+    h, w = img.shape[:2]
+    k0 = int(math.floor(level))
+    t = level - k0
+    out = np.zeros(img.shape[2])
+    for k, wk in ((k0, 1 - t), (k0 + 1, t)):
+        if wk > 0:
+            lv = brute_level(img, k)
+            x = (j + 0.5) * lv.shape[1] / w - 0.5
+            y = (i + 0.5) * lv.shape[0] / h - 0.5
+            out += wk * brute_bilinear(lv, x, y)
+    return out
+
+
+def r_px_for_level(level: float) -> float:
+    """The disk radius whose biased mip level is ``level``."""
+    return 2.0 ** (level - AS.LEVEL_BIAS) / 2.0
+
+
+@pytest.mark.parametrize("level", [2.0, 2.5, 0.0, 1.25])
+def test_footprint_means_match_brute_force_box_average(level):
+    rng = np.random.default_rng(1)
+    z = rng.uniform(1.0, 3.0, size=(32, 64))
+    chans = np.stack([z, z * z], axis=-1)
+    r_px = np.full(z.shape, r_px_for_level(level))
+    means, lv = AS.footprint_means(chans, r_px, np.float64)
+    assert np.allclose(lv, level, atol=1e-12)
+    for i, j in [(0, 0), (5, 17), (16, 31), (31, 63), (12, 50)]:
+        expected = brute_lookup(chans, level, i, j)
+        # float64 sums of <= 64 terms in a different order: agreement to ~1e-15 relative
+        np.testing.assert_allclose(means[i, j], expected, rtol=1e-12)
+
+
+def test_footprint_stats_mean_and_sigma_against_brute_force():
+    rng = np.random.default_rng(2)
+    z = rng.uniform(2.0, 4.0, size=(32, 64))
+    # radius such that pixels of depth d read level log2(2 r_px) + bias: compare per pixel
+    st = AS.footprint_stats(z, 0.5, FOV)
+    chans = np.stack([np.ones_like(z), z, z * z], axis=-1)
+    for i, j in [(3, 4), (20, 40), (31, 0)]:
+        m = brute_lookup(chans, st.level[i, j], i, j)
+        mu = m[1] / m[0]
+        sigma = math.sqrt(m[2] / m[0] - mu * mu)
+        # float64 throughout; the variance cancels ~2 digits (sigma/mu ~ 0.1), so 1e-9
+        assert st.mu[i, j] == pytest.approx(mu, rel=1e-12)
+        assert st.sigma[i, j] == pytest.approx(sigma, rel=1e-9)
+        assert st.coverage[i, j] == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_subpixel_radius_reads_the_pixel_itself(dtype):
+    rng = np.random.default_rng(3)
+    z = rng.uniform(1.0, 5.0, size=(20, 30))
+    st = AS.footprint_stats(z, 1e-6, FOV, dtype=dtype)
+    assert np.all(st.level == 0.0)
+    np.testing.assert_array_equal(st.mu, z.astype(dtype))
+    np.testing.assert_array_equal(st.sigma, 0.0)
+
+
+def test_huge_radius_clamps_to_top_level():
+    z = np.random.default_rng(4).uniform(1.0, 5.0, size=(16, 32))
+    st = AS.footprint_stats(z, 1e6, FOV)
+    assert np.all(st.level == 5.0)  # 1 + floor(log2(32)) = 6 levels: top = 5
+    # the top level of a power-of-two image is the image mean, wherever it is read
+    np.testing.assert_allclose(st.mu, z.mean(), rtol=1e-12)
+
+
+def test_empty_texels_lower_coverage_not_depth():
+    z = plane(32, 64, 2.0)
+    z[:, :32] = np.nan
+    st = AS.footprint_stats(z, 0.3, FOV)
+    covered = ~np.isnan(z)
+    # covered texels all at depth 2: their mean is exactly 2 and sigma 0 (up to rounding)
+    np.testing.assert_allclose(st.mu[covered], 2.0, rtol=1e-12)
+    np.testing.assert_allclose(st.sigma[covered], 0.0, atol=1e-6)
+    assert st.coverage[covered].min() < 0.9  # next to the empty half the footprint is partly open
+    assert np.isnan(st.mu[~covered]).all()
+
+
+# --------------------------------------------------------------------------- the V_c term
+
+
+def chord_integral(d, r, lo, hi, n=200001):
+    """(1 / 2R) int over the chord of P(Z < z), Z uniform on [lo, hi]: midpoint rule."""
+    z = d - r + (np.arange(n) + 0.5) / n * 2 * r
+    if hi == lo:
+        p = (z > lo).astype(float)
+    else:
+        p = np.clip((z - lo) / (hi - lo), 0.0, 1.0)
+    return p.mean()
+
+
+@pytest.mark.parametrize(
+    "mu, h",
+    [(3.0, 0.05), (3.0, 0.5), (3.2, 0.05), (2.7, 0.2), (3.5, 0.01), (2.0, 3.0), (3.05, 0.3)],
+)
+def test_uniform_ramp_mean_is_the_chord_integral(mu, h):
+    d, r = 3.0, 0.1
+    got = float(AS.uniform_ramp_mean(np.float64(d), r, mu - h, mu + h))
+    # midpoint rule with 2e5 points on a piecewise linear integrand with two kinks: < 1e-8
+    assert got == pytest.approx(chord_integral(d, r, mu - h, mu + h), abs=1e-8)
+
+
+def test_matches_the_seed_v_c_formula_in_gl_view_z():
+    """Inside the ramp, O = V_c(z0, z1, a, b) / (2R) with GL view z = -depth and the slide's
+    a = -1/(2 sigma), b = -a (mu + sigma) (spread 1)."""
+    d, r, mu, sigma = 3.0, 0.1, 3.02, 0.4  # chord [2.9, 3.1] inside [2.62, 3.42]
+    mu_gl = -mu
+    a = -1.0 / (2 * sigma)
+    b = -a * (mu_gl + sigma)
+
+    def v_c(z0, z1):
+        return a * (z1 * z1 - z0 * z0) / 2 + b * (z1 - z0)
+
+    seed = v_c(-(d + r), -(d - r)) / (2 * r)
+    got = float(AS.uniform_ramp_mean(np.float64(d), r, mu - sigma, mu + sigma))
+    assert got == pytest.approx(seed, abs=1e-12)
+
+
+@pytest.mark.parametrize("mu", [2.95, 3.0, 3.08, 3.3, 2.5])
+def test_sigma_to_zero_limit(mu):
+    d, r = 3.0, 0.1
+    step = min(max((d + r - mu) / (2 * r), 0.0), 1.0)
+    exact = float(AS.uniform_ramp_mean(np.float64(d), r, np.float64(mu), np.float64(mu)))
+    assert exact == pytest.approx(step, abs=1e-14)  # the same number up to float64 rounding
+    for h in (1e-6, 1e-9, 1e-12):
+        tiny = float(AS.uniform_ramp_mean(np.float64(d), r, mu - h, mu + h))
+        # the ramp has slope 1/(2R) = 5: moving mu by h changes O by at most 5 h
+        assert tiny == pytest.approx(step, abs=5 * h + 1e-15)
+
+
+# --------------------------------------------------------------------------- area_sampling
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("spread", [AS.SPREAD_SLIDE, AS.SPREAD_MATCHED])
+def test_camera_facing_plane_gives_one_half(dtype, spread):
+    o = AS.area_sampling(plane(), 0.3, FOV, spread=spread, dtype=dtype)
+    assert o.dtype == np.float32
+    # sigma = 0 exactly (all texels equal) and mu = d, so O = (d - mu) / 2R + 1/2 = 0.5 exactly
+    np.testing.assert_array_equal(o[8:-8, 8:-8], 0.5)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("radius", [1e-7, 0.05, 0.3, 1e3, 1e7])
+def test_range_and_no_nan_on_hard_input(dtype, radius):
+    rng = np.random.default_rng(5)
+    blocks = rng.uniform(0.5, 50.0, size=(6, 12))
+    z = np.kron(blocks, np.ones((9, 8)))  # depth discontinuities everywhere
+    z[:, :4] = 2.0  # a flat strip: sigma = 0 in it
+    o = AS.area_sampling(z, radius, FOV, dtype=dtype)
+    assert not np.isnan(o).any()
+    assert o.min() >= 0.0 and o.max() <= 1.0
+
+
+def test_empty_background_is_nan_only_at_empty_pixels():
+    z = step_image()
+    z[:10] = np.nan
+    z[30:35, 60:70] = np.nan
+    o = AS.area_sampling(z, 0.2, FOV)
+    np.testing.assert_array_equal(np.isnan(o), np.isnan(z))
+    # open space next to the empty band lowers the obscurance below the plane's 0.5
+    assert o[10, 20] < 0.45
+
+
+def test_depth_step_sides():
+    near, far, r = 2.0, 3.0, 0.1  # far side 10 R behind the near side
+    z = step_image(54, 96, near, far)
+    o = AS.area_sampling(z, r, FOV)
+    r_px = r * focal_pixels(54, FOV) / near
+    row = o[27]
+    near_side = row[int(48 - r_px) : 48]
+    far_side = row[48 : int(48 + r_px / 2)]
+    # exact: 0.5 (1 - c) on the near side, 0.5 (1 - c') + c' on the far side, c, c' in [0, 1]
+    assert near_side.max() <= 0.5 + 1e-6 and near_side.min() < 0.45
+    assert far_side.min() >= 0.5 - 1e-6 and far_side.max() > 0.55
+    assert np.all((row >= 0) & (row <= 1))
+
+
+def test_float32_and_float64_agree_on_a_tilted_plane():
+    h, w = 54, 96
+    z = np.linspace(2.0, 6.0, w)[None, :].repeat(h, axis=0)
+    o64 = AS.area_sampling(z, 0.2, FOV, dtype=np.float64)
+    o32 = AS.area_sampling(z, 0.2, FOV, dtype=np.float32)
+    # sigma / mu >= ~1e-2 here: float32's E z^2 - mu^2 keeps ~3 digits of the variance,
+    # so O (slope <= 1/sigma in mu) agrees to ~1e-3; 5e-3 leaves room, 0.05 would be a bug
+    assert np.abs(o64 - o32).max() < 5e-3
+    # and a linear depth ramp is a symmetric footprint around d: O = 0.5 to first order
+    np.testing.assert_allclose(o64[10:-10, 10:-10], 0.5, atol=0.02)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"view_depth": np.ones(5)},
+        {"view_depth": np.ones((4, 4), dtype=np.int32)},
+        {"view_depth": -np.ones((4, 4))},
+        {"radius": 0.0},
+        {"radius": np.nan},
+        {"fov_y": 0.0},
+        {"spread": -1.0},
+        {"dtype": np.int64},
+        {"level_bias": np.nan},
+    ],
+)
+def test_bad_input_raises_value_error(kwargs):
+    args = {"view_depth": np.ones((4, 4)), "radius": 0.1, "fov_y": FOV}
+    args.update(kwargs)
+    with pytest.raises(ValueError):
+        AS.area_sampling(args.pop("view_depth"), args.pop("radius"), args.pop("fov_y"), **args)
+
+
+def test_footprint_means_rejects_mismatched_shapes():
+    with pytest.raises(ValueError, match="channels"):
+        AS.footprint_means(np.ones((4, 4)), np.ones((4, 4)))

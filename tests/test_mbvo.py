@@ -1,0 +1,233 @@
+"""MBVO (softrice.obscurance.mbvo) and msm.canonical_representation.
+
+References used here: moments of explicitly constructed discrete distributions (float64),
+the known three-point distribution a representation must recover, brute-force sphere volume
+fractions, and analytic facts (camera-facing plane = 0.5, depth step sides).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from softrice import msm
+from softrice.obscurance import mbvo as M
+from softrice.obscurance._common import focal_pixels
+
+FOV = 60.0
+DTYPES = (np.float32, np.float64)
+
+
+def moments_of(z, w):
+    z, w = np.asarray(z, float), np.asarray(w, float)
+    return np.array([(w * z**j).sum() for j in range(1, 5)])
+
+
+# --------------------------------------------------------------------------- canonical rep.
+
+
+def test_recovers_a_known_three_point_distribution():
+    z = np.array([0.2, 0.45, 0.8])
+    w = np.array([0.3, 0.5, 0.2])
+    b = moments_of(z, w)
+    for k in range(3):
+        zs, ws = msm.canonical_representation(b, z[k], alpha=0.0, dtype=np.float64)
+        order = np.argsort(zs)
+        # a regular 3x3 solve in float64 with condition ~1e3: 1e-10 absolute
+        np.testing.assert_allclose(zs[order], z, atol=1e-10)
+        np.testing.assert_allclose(ws[order], w, atol=1e-10)
+        assert zs[0] == z[k]  # the pinned point comes first
+
+
+@pytest.mark.parametrize("alpha", [0.0, 3e-5])
+def test_weights_reproduce_all_five_moments(alpha):
+    rng = np.random.default_rng(0)
+    n = 200
+    pts = rng.uniform(0.05, 0.95, size=(n, 6))
+    wts = rng.dirichlet(np.ones(6), size=n)
+    b = np.stack([moments_of(p, q) for p, q in zip(pts, wts, strict=True)])
+    pin = rng.uniform(0.0, 1.0, size=n)
+    zs, ws = msm.canonical_representation(b, pin, alpha=alpha, dtype=np.float64)
+    biased = (1 - alpha) * b + alpha * 0.5
+    assert np.all(ws >= 0)
+    np.testing.assert_allclose(ws.sum(-1), 1.0, atol=1e-9)
+    for j in range(1, 5):
+        # six-point distributions are well inside the moment space; Hankel condition
+        # numbers up to ~1e8 leave ~1e-8 of float64's 1e-16
+        np.testing.assert_allclose((ws * zs**j).sum(-1), biased[:, j - 1], atol=1e-7)
+    np.testing.assert_array_equal(zs[:, 0], pin)
+
+
+def test_singular_moments():
+    # a single point: one support with weight 1
+    zs, ws = msm.canonical_representation(msm.moments(0.3, np.float64), 0.6, alpha=0.0)
+    np.testing.assert_allclose(zs[1:], 0.3)
+    np.testing.assert_allclose(ws, [0.0, 1.0, 0.0])
+    # two points: the two nodes, pinned point unused
+    b = moments_of([0.2, 0.7], [0.25, 0.75])
+    zs, ws = msm.canonical_representation(b, 0.4, alpha=0.0, dtype=np.float64)
+    np.testing.assert_allclose(zs[1:], [0.2, 0.7], atol=1e-7)  # sqrt of a ~eps discriminant
+    np.testing.assert_allclose(ws, [0.0, 0.25, 0.75], atol=1e-7)
+    # NaN moments: NaN out, no exception
+    zs, ws = msm.canonical_representation(np.full(4, np.nan), 0.5)
+    assert np.isnan(zs).all() and np.isnan(ws).all()
+
+
+def test_float32_representation_and_shapes():
+    b = moments_of([0.2, 0.45, 0.8], [0.3, 0.5, 0.2]).astype(np.float32)
+    zs, ws = msm.canonical_representation(np.broadcast_to(b, (2, 3, 4)), np.float32(0.45))
+    assert zs.shape == ws.shape == (2, 3, 3) and zs.dtype == ws.dtype == np.float32
+    # float32 (eps 6e-8) with Hankel condition ~1e3 and bias 3e-5: 1e-3 absolute
+    np.testing.assert_allclose(np.sort(zs[0, 0]), [0.2, 0.45, 0.8], atol=1e-3)
+    with pytest.raises(ValueError):
+        msm.canonical_representation(np.ones(3), 0.5)
+    with pytest.raises(ValueError):
+        msm.canonical_representation(b, 0.5, alpha=2.0)
+
+
+# --------------------------------------------------------------------------- occupancy
+
+
+def test_occupancy_ramps():
+    d, r = 3.0, 0.2
+    z = np.array([2.0, 2.8, 2.9, 3.0, 3.1, 3.2, 4.0])
+    np.testing.assert_allclose(M.occupancy(z, d, r, "continuous"), [1, 1, 0.75, 0.5, 0.25, 0, 0])
+    # the slide's f jumps at both ends: 1 -> 0 at z_a, 1 -> 0 at z_b
+    np.testing.assert_allclose(M.occupancy(z, d, r, "slide"), [1, 0, 0.25, 0.5, 0.75, 1, 0])
+
+
+def test_sphere_occupancy_is_the_volume_fraction_behind_z():
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-1, 1, size=(400000, 3))
+    p = p[(p * p).sum(1) < 1]
+    d, r = 3.0, 0.5
+    for t in (-0.7, -0.2, 0.0, 0.4, 0.9):
+        z = d + t * r
+        frac = np.mean(d + r * p[:, 2] > z)
+        # Monte Carlo with ~2e5 points: standard error <= 1.2e-3, 5 sigma
+        assert float(M.occupancy(z, d, r, "sphere")) == pytest.approx(frac, abs=6e-3)
+
+
+# --------------------------------------------------------------------------- mbvo
+
+
+def plane(h=54, w=96, depth=3.0):
+    return np.full((h, w), depth)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("ramp", M.RAMPS)
+@pytest.mark.parametrize("warp", M.WARPS)
+@pytest.mark.parametrize("pin", M.PINS)
+def test_camera_facing_plane_gives_one_half(dtype, ramp, warp, pin):
+    o = M.mbvo(plane(), 0.3, FOV, ramp=ramp, warp=warp, pin=pin, dtype=dtype)
+    assert o.dtype == np.float32
+    # one depth at u = 1/2 plus the bias's alpha/2 at u = 0 and 1 (f = 1 and 0): exactly 0.5
+    # in float64. float32 rounds the biased variance alpha/4 ~ 7.5e-7 to a few %, and its
+    # near-singular fit moves the node at d by ~4e-5 in u: 1e-5 of O for the depth and log
+    # warps. The reciprocal warp (dz/du = 20 m at the plane) also moves 2e-3 of mass to a node
+    # behind the chord (measured 2.2e-3 for the slide ramp): 3e-3 there.
+    if dtype == np.float64:
+        tol = 1e-9
+    else:
+        tol = 3e-3 if warp == "reciprocal" else 1e-4
+    np.testing.assert_allclose(o[8:-8, 8:-8], 0.5, atol=tol)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("radius", [1e-7, 0.05, 0.3, 1e3, 1e7])
+@pytest.mark.parametrize("ramp", M.RAMPS)
+def test_range_and_no_nan_on_hard_input(dtype, radius, ramp):
+    rng = np.random.default_rng(5)
+    blocks = rng.uniform(0.05, 200.0, size=(6, 12))
+    z = np.kron(blocks, np.ones((9, 8)))  # depth discontinuities everywhere
+    z[:, :4] = 2.0  # flat strip: one-point footprints
+    o = M.mbvo(z, radius, FOV, ramp=ramp, dtype=dtype)
+    assert not np.isnan(o).any()
+    assert o.min() >= 0.0 and o.max() <= 1.0
+
+
+def test_subpixel_radius_gives_the_step_function_of_the_pixel():
+    z = np.random.default_rng(6).uniform(1.0, 5.0, size=(20, 30))
+    o = M.mbvo(z, 1e-6, FOV)
+    # the footprint is the pixel itself: one depth d, f(d) = 0.5 (up to the 1e-9 bias)
+    np.testing.assert_allclose(o, 0.5, atol=1e-6)
+
+
+def test_empty_background_is_nan_only_at_empty_pixels():
+    z = plane()
+    z[:, 48:] = 5.0
+    z[:10] = np.nan
+    z[30:35, 60:70] = np.nan
+    o = M.mbvo(z, 0.2, FOV)
+    np.testing.assert_array_equal(np.isnan(o), np.isnan(z))
+    assert o[10, 20] < 0.45  # open space next to the empty band
+
+
+@pytest.mark.parametrize("ramp", M.RAMPS)
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_depth_step_sides(ramp, dtype):
+    near, far, r = 2.0, 3.0, 0.1
+    z = plane(54, 96, near)
+    z[:, 48:] = far
+    o = M.mbvo(z, r, FOV, ramp=ramp, dtype=dtype)
+    r_px = r * focal_pixels(54, FOV) / near
+    row = o[27]
+    near_side = row[int(48 - r_px) : 48]
+    far_side = row[48 : int(48 + r_px / 2)]
+    # exact: 0.5 (1 - c) on the near side (in [0, 0.5]), 0.5 (1 - c') + c' on the far side;
+    # 1e-4 allows float32's near-singular fits
+    assert near_side.max() <= 0.5 + 1e-4 and near_side.min() < 0.45
+    assert far_side.min() >= 0.5 - 1e-4 and far_side.max() > 0.55
+
+
+def test_two_depth_footprint_is_represented_exactly():
+    """A footprint with exactly two depths is the two-point (singular) case: MBVO's E_S(f)
+    is then the exact mean of f over the footprint's depths."""
+    near, far, r = 2.0, 2.05, 0.1  # far side *inside* the chord of the near pixels
+    z = plane(32, 64, near)
+    z[:, 32:] = far
+    t = M.mbvo_terms(z, r, FOV, alpha=0.0)
+    o = M.mbvo(z, r, FOV, alpha=0.0)
+    i, j = 16, 30
+    b = t["b"][i, j]
+    wp = t["warp"]
+    u_near, u_far = wp.to_u(near), wp.to_u(far)
+    w_far = (b[0] - u_near) / (u_far - u_near)  # fraction of the footprint at the far depth
+    f = M.occupancy(np.array([near, far]), near, r)
+    expected = (1 - w_far) * f[0] + w_far * f[1]
+    # float64, two-point guard with nodes from a sqrt of a ~eps-relative discriminant
+    assert o[i, j] == pytest.approx(expected, abs=1e-5)
+
+
+def test_float32_and_float64_agree_on_a_tilted_plane():
+    z = np.linspace(2.0, 6.0, 96)[None, :].repeat(54, axis=0)
+    o64 = M.mbvo(z, 0.2, FOV, dtype=np.float64)
+    o32 = M.mbvo(z, 0.2, FOV, dtype=np.float32)
+    # a linear ramp is symmetric about d to first order: 0.5 (the footprint's depth range,
+    # 10x the chord, makes f a step at d; perspective is absent from a synthetic ramp)
+    np.testing.assert_allclose(o64[10:-10, 10:-10], 0.5, atol=0.02)
+    # float32 moments of u with sigma_u ~ 1e-2 keep ~3 digits of d33: within 0.02
+    assert np.abs(o64 - o32)[10:-10, 10:-10].max() < 0.02
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"view_depth": np.ones(5)},
+        {"view_depth": np.zeros((4, 4))},
+        {"radius": -1.0},
+        {"fov_y": 200.0},
+        {"ramp": "steep"},
+        {"pin": "middle"},
+        {"warp": "sqrt"},
+        {"alpha": 2.0},
+        {"dtype": np.float16},
+        {"level_bias": 100.0},
+    ],
+)
+def test_bad_input_raises_value_error(kwargs):
+    args = {"view_depth": np.ones((4, 4)), "radius": 0.1, "fov_y": FOV}
+    args.update(kwargs)
+    with pytest.raises(ValueError):
+        M.mbvo(args.pop("view_depth"), args.pop("radius"), args.pop("fov_y"), **args)
