@@ -1,0 +1,164 @@
+"""Volumetric obscurance by line sampling (Loos and Sloan, I3D 2010; seed notes section 3).
+
+The obscurance of a pixel is the fraction of a sphere of radius ``R`` around its surface point
+that lies behind the depth buffer. Line sampling estimates it with ``N`` lines parallel to the
+view axis through the sphere's projected disk (radius ``r_px`` pixels, ``_common.py``):
+
+* the base pattern ``p_k`` (``disk_samples``) is area-uniform in the unit disk,
+  ``|p| = sqrt(u1)``, angle ``2 pi u2`` (the seed's pseudo-code);
+* with ``rotate=True`` each pixel takes one of ``PATTERNS`` independent base patterns
+  (``sample_patterns``; index ``pattern_index(seed, i, j)``) and turns it by its own angle
+  ``theta_ij`` (``rotation_angle``), both hashes of ``(seed, i, j)``: the same pattern
+  everywhere would repeat the same error in neighbouring pixels (banding); rotation turns it
+  into noise, and the pool of patterns keeps the radii from being the same in every pixel
+  too (with rotation alone, one seed's error is shared by all pixels and the image's error
+  is not even monotone in ``N``). ``rotate=False`` uses pattern 0 everywhere, unturned;
+* sample ``k`` lies at window position ``(j + 0.5, i + 0.5) + r_px Rot(theta_ij) p_k``, reads
+  the texel under it (nearest; off-screen samples are dropped) and its depth ``z_s``;
+* its line crosses the sphere on the chord ``[d - v_k R, d + v_k R]``,
+  ``v_k = sqrt(1 - |p_k|^2)``; the part behind the surface is
+  ``f_k = clamp((d + v_k R - z_s) / (2 v_k R), 0, 1)`` (0 for an empty texel);
+* the obscurance is the volume-weighted mean ``sum_k v_k f_k / sum_k v_k`` (0.5 when no
+  sample is kept).
+
+The estimate converges like ``1 / sqrt(N)`` to the integral that
+``softrice.reference.exhaustive_obscurance`` computes; lesson 13 shows 1, 10, 100 and 1000
+samples, the error maps and the rotation's effect.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import ArrayLike
+
+from softrice.obscurance._common import check_fov, check_radius, check_view_depth, focal_pixels
+
+MAX_SAMPLES = 100_000
+PATTERNS = 16  # independent base patterns per seed (rotate=True)
+_MASK64 = (1 << 64) - 1
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_CHUNKS = 64  # interleaved row chunks: rows of every part of the image in each thread's share
+
+
+def _check_count(n, name: str) -> int:
+    """A whole number in 1 .. MAX_SAMPLES (bool and float are refused, 10.0 included)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_SAMPLES:
+        raise ValueError(f"{name} must be a whole number in 1 .. {MAX_SAMPLES}, got {n!r}")
+    return int(n)
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative whole number, got {seed!r}")
+    return int(seed)
+
+
+def disk_samples(n: int, seed: int) -> np.ndarray:
+    """(n, 2) float64 points, area-uniform in the unit disk: ``r = sqrt(u1)``, ``a = 2 pi u2``
+    with ``(u1, u2)`` drawn pair by pair from ``numpy.random.default_rng(seed)``."""
+    u = np.random.default_rng(_check_seed(seed)).random((_check_count(n, "n"), 2))
+    r, a = np.sqrt(u[:, 0]), 2.0 * math.pi * u[:, 1]
+    return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+
+
+def sample_patterns(n: int, seed: int, count: int = PATTERNS) -> np.ndarray:
+    """(count, n, 2) float64: base pattern ``m`` is ``disk_samples(n, seed * PATTERNS + m)``."""
+    seed = _check_seed(seed)
+    return np.stack([disk_samples(n, seed * PATTERNS + m) for m in range(count)])
+
+
+@njit(cache=True)
+def _splitmix64(x):
+    z = x + _GOLDEN
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True)
+def rotation_angle(seed, i, j):
+    """The per-pixel angle ``theta_ij`` in [0, 2 pi): splitmix64 of the seed, then of the
+    pixel's (row, column) key, its top 53 bits as a fraction of a turn."""
+    key = (np.uint64(i) << np.uint64(32)) | np.uint64(j)
+    h = _splitmix64(_splitmix64(np.uint64(seed)) ^ key)
+    return float(h >> np.uint64(11)) * (2.0 * math.pi / 9007199254740992.0)
+
+
+@njit(cache=True)
+def pattern_index(seed, i, j):
+    """The per-pixel base pattern in 0 .. PATTERNS - 1: the pixel's hash hashed once more."""
+    key = (np.uint64(i) << np.uint64(32)) | np.uint64(j)
+    h = _splitmix64(_splitmix64(_splitmix64(np.uint64(seed)) ^ key))
+    return np.int64(h % np.uint64(PATTERNS))
+
+
+@njit(cache=True)
+def _pixel(depth, i, j, d, r_px, big_r, p, v, c, s):
+    """Line-sampled obscurance of pixel (i, j) at depth d, pattern turned by (cos, sin)."""
+    height, width = depth.shape
+    cx, cy = j + 0.5, i + 0.5
+    num = 0.0
+    den = 0.0
+    for k in range(p.shape[0]):
+        x = cx + r_px * (c * p[k, 0] - s * p[k, 1])
+        y = cy + r_px * (s * p[k, 0] + c * p[k, 1])
+        col, row = math.floor(x), math.floor(y)
+        if col < 0 or col >= width or row < 0 or row >= height or v[k] <= 0.0:
+            continue
+        den += v[k]
+        z_s = depth[row, col]
+        if not math.isnan(z_s):
+            half = v[k] * big_r
+            num += v[k] * min(max((d + half - z_s) / (2.0 * half), 0.0), 1.0)
+    return num / den if den > 0.0 else 0.5
+
+
+@njit(cache=True, parallel=True)
+def _kernel(depth, big_r, focal, patterns, seed, rotate, out):
+    height, width = depth.shape
+    v = np.sqrt(np.maximum(1.0 - patterns[:, :, 0] ** 2 - patterns[:, :, 1] ** 2, 0.0))
+    for chunk in prange(_CHUNKS):
+        for i in range(chunk, height, _CHUNKS):
+            for j in range(width):
+                d = depth[i, j]
+                if math.isnan(d):
+                    out[i, j] = np.nan
+                    continue
+                m = pattern_index(seed, i, j) if rotate else np.int64(0)
+                theta = rotation_angle(seed, i, j) if rotate else 0.0
+                c, s = math.cos(theta), math.sin(theta)
+                r_px = big_r * focal / d
+                out[i, j] = _pixel(depth, i, j, d, r_px, big_r, patterns[m], v[m], c, s)
+
+
+def line_sampling(
+    view_depth: ArrayLike,
+    radius: float,
+    fov_y: float,
+    *,
+    samples: int = 32,
+    seed: int = 0,
+    rotate: bool = True,
+) -> np.ndarray:
+    """(H, W) float32 line-sampled volumetric obscurance in [0, 1], NaN where empty.
+
+    ``view_depth``: (H, W) float32/64 view depths (NaN = empty); ``radius``: the sphere's
+    radius in metres; ``fov_y``: the camera's vertical field of view in degrees; ``samples``:
+    lines per pixel (1 .. 100000); ``seed``: picks the pattern and the rotations (the same
+    seed gives the same bits, whatever the number of threads); ``rotate``: a pattern and a turn
+    of it per pixel (noise) or pattern 0 everywhere (banding).
+    """
+    depth = np.ascontiguousarray(check_view_depth(view_depth), dtype=np.float64)
+    big_r = check_radius(radius)
+    focal = focal_pixels(depth.shape[0], check_fov(fov_y))
+    if not isinstance(rotate, (bool, np.bool_)):
+        raise ValueError(f"rotate must be True or False, got {rotate!r}")
+    patterns = sample_patterns(_check_count(samples, "samples"), seed, PATTERNS if rotate else 1)
+    out = np.empty(depth.shape, np.float64)
+    _kernel(depth, big_r, focal, patterns, np.uint64(seed & _MASK64), bool(rotate), out)
+    return out.astype(np.float32)
