@@ -1,18 +1,14 @@
-"""softrice.render, Frame.save and the command line."""
+"""softrice.render and Frame.save (the command line: tests/test_cli.py)."""
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
 import imageio.v3 as iio
 import numpy as np
 import pytest
 
 import softrice as sr
-from softrice import cli
 
 
 @pytest.fixture(scope="module")
@@ -91,66 +87,3 @@ def test_render_rejects_bad_arguments():
         sr.render(scene, 8, 8, cascades=0)
     with pytest.raises(ValueError, match="shadow_size"):
         sr.render(scene, 8, 8, shadow_size=10**6)
-
-
-# -- the command line ----------------------------------------------------------------
-
-
-def test_cli_render_writes_pngs(tmp_path, capsys):
-    out = tmp_path / "render"
-    assert cli.main(["render", "box-on-plane", "--out", str(out), "--width", "48",
-                     "--height", "32"]) == 0  # fmt: skip
-    assert (out / "image.png").is_file() and (out / "frame.json").is_file()
-    assert str(out) in capsys.readouterr().out
-
-
-def test_cli_scenes_lists_the_builtins(capsys):
-    assert cli.main(["scenes"]) == 0
-    printed = capsys.readouterr().out
-    for name in sr.builtin_scenes():
-        assert name in printed
-
-
-def test_cli_help_and_bad_option():
-    run = [sys.executable, "-m", "softrice.cli"]
-    ok = subprocess.run(run + ["render", "--help"], capture_output=True, text=True)
-    assert ok.returncode == 0 and "--width" in ok.stdout
-    bad = subprocess.run(run + ["render", "--widht", "3"], capture_output=True, text=True)
-    assert bad.returncode == 2 and "unrecognized arguments" in bad.stderr
-
-
-def test_cli_missing_scene_file(tmp_path, capsys):
-    missing = tmp_path / "nothing.toml"
-    assert cli.main(["render", str(missing), "--out", str(tmp_path / "o")]) == 1
-    assert str(missing) in capsys.readouterr().err
-    assert not (tmp_path / "o").exists()
-
-
-def test_cli_unknown_scene_name(capsys):
-    assert cli.main(["render", "sushi-barr"]) == 1
-    assert "sushi-bar" in capsys.readouterr().err  # the valid names are listed
-
-
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can write into read-only folders")
-def test_cli_unwritable_folder_readonly(tmp_path, capsys):
-    out = tmp_path / "locked"
-    out.mkdir()
-    out.chmod(0o500)
-    try:
-        assert cli.main(["render", "plane", "--out", str(out), "--width", "8",
-                         "--height", "8"]) == 1  # fmt: skip
-        assert "not writable" in capsys.readouterr().err
-        assert list(out.iterdir()) == []
-    finally:
-        out.chmod(0o700)
-
-
-def test_cli_output_path_is_a_file(tmp_path, capsys):
-    target = tmp_path / "a-file"
-    target.write_text("keep me")
-    assert cli.main(["render", "plane", "--out", str(target), "--width", "8",
-                     "--height", "8"]) == 1  # fmt: skip
-    err = capsys.readouterr().err
-    assert "not a folder" in err or "cannot create" in err
-    assert "rendering" not in err  # checked before any work is done
-    assert target.read_text() == "keep me"
