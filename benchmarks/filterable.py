@@ -141,7 +141,7 @@ def frame_times(frame) -> dict[str, float]:
     return {
         "lookup": t["shadow_lookup"],
         "filter": t.get("shadow_filter", 0.0),
-        "maps": t["shadow_shadow_maps"],
+        "maps": t["shadow_maps"],
     }
 
 

@@ -318,7 +318,7 @@ def step_depth_map(lesson: Lesson, s: State) -> None:
             f"{100 * np.mean(c.depth < 1.0):.1f} %",
             f"render {s.timings['render'] * 1e3:.0f} ms, of which fit "
             f"{ft['shadow_fit'] * 1e3:.1f} ms, reduce {ft['shadow_reduce'] * 1e3:.1f} ms, "
-            f"shadow map {ft['shadow_shadow_maps'] * 1e3:.1f} ms, lookup "
+            f"shadow map {ft['shadow_maps'] * 1e3:.1f} ms, lookup "
             f"{ft['shadow_lookup'] * 1e3:.1f} ms",
         ],
     )

@@ -53,7 +53,7 @@ SOFT = (0.02, 0.98)  # visibility strictly between: a partly lit (soft) pixel
 CROP_WIDTH = 400  # pixels of one enlarged crop
 STAGE_COLOURS = {
     "raster": (0.5, 0.5, 0.5), "gbuffer": (0.7, 0.7, 0.4), "shadow_fit": (0.3, 0.6, 1.0),
-    "shadow_reduce": (0.2, 0.9, 0.9), "shadow_shadow_maps": (0.3, 0.9, 0.3),
+    "shadow_reduce": (0.2, 0.9, 0.9), "shadow_maps": (0.3, 0.9, 0.3),
     "shadow_filter": (1.0, 0.55, 0.15), "shadow_lookup": (1.0, 0.3, 0.3),
     "shading": (0.8, 0.4, 1.0),
 }  # fmt: skip

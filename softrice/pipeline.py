@@ -250,8 +250,8 @@ def _shadow_stage(scene, gbuffer, aspect, timings, progress, options):
         scene, gbuffer, aspect, o["partition"], o["cascades"], o["shadow_size"], lam=o["lam"],
         stabilize=o["stabilize"], splits=o["splits"], blend=o["blend"], samples=o["shadow_msaa"],
     )  # fmt: skip
-    for stage, seconds in shadows.timings.items():
-        timings[f"shadow_{stage}"] = seconds
+    for stage, seconds in shadows.timings.items():  # fit, reduce, shadow_maps
+        timings[stage if stage.startswith("shadow") else f"shadow_{stage}"] = seconds
     t = time.perf_counter()
     if moments:
         progress(f"shadow filter: {shadow_filter} moments, blur sigma {o['shadow_blur']} texels")
