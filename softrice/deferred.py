@@ -6,7 +6,13 @@ in linear light, with L = -light.direction (toward the sun). ``visibility`` is t
 term in [0, 1] (1 = fully lit) and ``obscurance`` the volumetric obscurance in [0, 1]
 (0 = open); either may be None (no shadows / no obscurance). The result is linear; PNG
 output applies exposure and the sRGB curve (``to_display``). This is the Lambertian model of
-the seed's deferred renderer; lesson 02 shows it on the G-buffer.
+the seed's deferred renderer; lesson 02 shows it on the G-buffer, lesson 16 term by term on
+the sushi bar with shadows and obscurance on and off. The debug views of a frame (cascade
+colours, shadow-texel density, visibility only, obscurance only, normals, depth) are
+``Frame.views()`` in ``pipeline.py``; ``softrice render`` writes them all.
+
+Note that a flat, open surface has obscurance 0.5 (half of its sphere is below it), so with
+obscurance on, the ambient term of open ground is ``ambient / 2``.
 """
 
 from __future__ import annotations
