@@ -1,22 +1,27 @@
 """Lesson 14 -- Area sampling: volumetric obscurance in one lookup per pixel.
 
 Line sampling (lesson 13) reads many depths per pixel. Area sampling (seed notes section 3)
-reads a *statistical description* of the footprint instead, as VSM does for shadows: mipmaps
-of the view depth and its square give the mean ``mu`` and standard deviation ``sigma`` of the
-depths under the sphere's screen disk; the depths are assumed uniform on ``mu -+ h`` and the
-seed's ``V_c`` term integrates the resulting linear occupancy ramp along the sphere's chord.
-On the sushi bar:
+reads a *statistical description* of the footprint instead, as VSM does for shadows: box
+means of the view depth and its square give the mean ``mu`` and standard deviation ``sigma``
+of the depths under the sphere's screen disk; the depths are assumed uniform on ``mu -+ h``
+and the seed's ``V_c`` term integrates the resulting linear occupancy ramp along the sphere's
+chord. On the sushi bar:
 
-1. the depth mipmaps and the mip level each pixel reads (``log2(2 r_px)`` plus a bias);
+1. two ways to read a box mean in constant time: the depth mipmaps with the level each pixel
+   reads (``log2(2 r_px)`` plus a bias), and summed-area tables with the half-width of the
+   square centred on each pixel (``sqrt(0.6) r_px``);
 2. the footprint statistics ``mu``, ``sigma`` and the covered fraction;
 3. the obscurance term with the slide's half-width ``h = sigma`` and the moment-matched
    ``h = sqrt(3) sigma``, against ``softrice.reference.exhaustive_obscurance``, and the
    sigma -> 0 limit;
-4. the frame shaded without and with the term (``softrice.deferred.shade``).
+4. mip footprint against summed-area footprint, side by side: the mip lookup's bands and
+   square halos;
+5. the frame shaded without and with the term (``softrice.deferred.shade``).
 
 Uses ``softrice.render(shadow_filter=None)``, ``softrice.obscurance.area_sampling``
-(``footprint_stats``, ``area_sampling``, ``uniform_ramp_mean``), ``softrice.filtering``
-(``generate_mipmaps``), ``softrice.reference.exhaustive_obscurance``, ``softrice.deferred``.
+(``footprint_stats``, ``area_sampling``, ``uniform_ramp_mean``, ``SAT_HALF_WIDTH``),
+``softrice.filtering`` (``generate_mipmaps``), ``softrice.reference.exhaustive_obscurance``,
+``softrice.deferred``.
 
 Run: ``python lessons/14_area_sampling.py`` (``--width/--height``, ``--no-pause``).
 """
@@ -113,18 +118,28 @@ def step_mipmaps(lesson: Lesson, s: State) -> None:
             mean = np.where(lv[..., 0] > 0, lv[..., 1] / lv[..., 0], np.nan)
         pic = resize(log_grey(mean), 280)
         tiles.append(images.label(pic, f"level {k}: {lv.shape[1]} x {lv.shape[0]}"))
-    st = AS.footprint_stats(s.depth, s.radius, s.fov_y)
+    mip = AS.footprint_stats(s.depth, s.radius, s.fov_y, footprint="mip")
+    sat = AS.footprint_stats(s.depth, s.radius, s.fov_y, footprint="sat")
     top = len(levels) - 1
-    level_rgb = images.colormap(st.level, "viridis", 0.0, top)
+    a_max = float(np.nanmax(sat.size))
+    sizes = V9.row(
+        V9.tile(images.colormap(mip.size, "viridis", 0.0, top),
+                f"mip: level read, viridis 0 .. {top}", TILE),
+        V9.tile(images.colormap(np.log2(np.maximum(sat.size, 0.5)), "viridis", -1.0,
+                                max(np.log2(a_max), 0.0)),
+                f"sat: log2 half-width, -1 .. {np.log2(a_max):.1f}", TILE),
+    )  # fmt: skip
     r_px = sr.obscurance.pixel_radius(s.depth, s.radius, s.fov_y)
     facts = [
         f"sphere radius R = {s.radius:.4f} m (5 % of the median depth), fov_y {s.fov_y:g} deg",
         f"projected radius r_px: {np.nanmin(r_px):.2f} .. {np.nanmax(r_px):.1f} px",
-        f"mip level read: {np.nanmin(st.level):.2f} .. {np.nanmax(st.level):.2f} "
+        f"mip level read: {np.nanmin(mip.size):.2f} .. {np.nanmax(mip.size):.2f} "
         f"(pyramid 0 .. {top}); level bias {AS.LEVEL_BIAS:.3f}",
+        f"sat square half-width {AS.SAT_HALF_WIDTH:.4f} r_px: "
+        f"{np.nanmin(sat.size):.2f} .. {a_max:.1f} px",
     ]
     lesson.step(
-        "Depth mipmaps and the level each pixel reads",
+        "Two constant-time box means: mipmaps and summed-area tables",
         f"""
         Each mip level averages 2 x 2 texels of the one below; a texel of level L covers
         2^L pixels. Empty pixels (the sky) cannot be averaged as depths, so every level
@@ -133,11 +148,15 @@ def step_mipmaps(lesson: Lesson, s: State) -> None:
         makes the box-plus-bilinear footprint as wide (same variance) as the sphere's disk
         with each line weighted by its chord length. Near pixels have big disks and read
         coarse levels (yellow); a disk under a pixel reads level 0, the pixel itself.
+        A summed-area table (Crow 1984) stores at (x, y) the sum of everything above and
+        left of it, so any rectangle's sum is four reads, whatever its size: the mean over
+        a square centred exactly on the pixel, of half-width a = sqrt(0.6) r_px (a square's
+        variance a^2 / 3 equals the chord-weighted disk's 0.2 r_px^2), fractional edges
+        weighted by how much of their texels the square covers. The sums grow to millions,
+        so they are kept in double-double precision; otherwise the small variance of a
+        nearly flat footprint would drown in the rounding of the big sums.
         """,
-        {
-            "mipmaps": stack(V9.row(*tiles[:3]), V9.row(*tiles[3:])),
-            "level": V9.tile(level_rgb, f"mip level read, viridis 0 .. {top}", TILE),
-        },
+        {"mipmaps": stack(V9.row(*tiles[:3]), V9.row(*tiles[3:])), "size": sizes},
         facts,
     )
 
@@ -162,7 +181,7 @@ def step_stats(lesson: Lesson, s: State) -> None:
     lesson.step(
         "Footprint statistics: mean, standard deviation, coverage",
         """
-        One trilinear lookup gives E[z] and E[z^2] over the footprint, so
+        One box mean (the summed-area square) gives E[z] and E[z^2] over the footprint, so
         sigma^2 = E[z^2] - mu^2 (in float32 this difference cancels digits when sigma is
         small next to mu). Sigma is large on surfaces seen at a grazing angle (the floor and
         the counter recede fast) and at depth discontinuities (the sushi plates against the
@@ -208,11 +227,48 @@ def step_term(lesson: Lesson, s: State) -> None:
         code evaluates the same integral piece by piece, so as sigma -> 0 it tends to the
         step clamp((d + R - mu) / 2R, 0, 1) instead of dividing by zero. A uniform
         distribution with standard deviation sigma is sqrt(3) sigma wide on each side, and
-        that half-width is measurably closer to the reference. What remains (blue) is the
-        footprint's shape: where depth varies a lot, a mean and a spread cannot say which
-        part of the disk lies in front of the pixel.
+        that half-width is measurably closer to the reference. What remains (blue on the
+        sloping counter, red and blue rims at the stools and plates) is the footprint's
+        shape: where depth varies a lot, a mean and a spread cannot say which part of the
+        disk lies in front of the pixel, and a square is not a disk.
         """,
         {"term": stack(V9.row(*tiles[:3]), V9.row(*tiles[3:]))},
+        facts,
+    )
+
+
+def step_mip_vs_sat(lesson: Lesson, s: State) -> None:
+    ref = s.reference
+    mip = AS.area_sampling(s.depth, s.radius, s.fov_y, footprint="mip")
+    sat = AS.area_sampling(s.depth, s.radius, s.fov_y, footprint="sat")
+    mip_sigma = AS.footprint_stats(s.depth, s.radius, s.fov_y, footprint="mip").sigma
+    sat_sigma = AS.footprint_stats(s.depth, s.radius, s.fov_y, footprint="sat").sigma
+    heat = [images.colormap(sig / s.radius, "heat", 0, 4) for sig in (mip_sigma, sat_sigma)]
+    tiles = [
+        V9.tile(occlusion_grey(mip), "footprint = mip, 1 - O", TILE),
+        V9.tile(occlusion_grey(sat), "footprint = sat, 1 - O", TILE),
+        V9.tile(error_rgb(mip, ref), "mip - reference (coolwarm -0.3 .. 0.3)", TILE),
+        V9.tile(error_rgb(sat, ref), "sat - reference", TILE),
+        V9.tile(heat[0], "mip: sigma / R, heat 0 .. 4", TILE),
+        V9.tile(heat[1], "sat: sigma / R, heat 0 .. 4", TILE),
+    ]
+    facts = [
+        f"RMSE vs reference: mip {rmse(mip, ref):.4f}, sat {rmse(sat, ref):.4f}",
+        f"mean error: mip {np.nanmean(mip - ref):+.4f}, sat {np.nanmean(sat - ref):+.4f}",
+    ]
+    lesson.step(
+        "Mip footprint against the summed-area square",
+        """
+        Interpolating block means bilinearly adds the variance *between* the blocks,
+        t (1 - t) (mu_1 - mu_0)^2 for interpolation weight t: zero where the pixel sits on a
+        coarse texel's centre, largest half-way. So the mip sigma rises and falls with the
+        pixel's position in the coarse grid: horizontal bands across the grazing floor. The
+        switch between levels changes the footprint's shape and the blocks are not centred
+        on the pixel: square, blocky halos around the stools and plates. The summed-area
+        square is centred on every pixel and grows smoothly with r_px: the bands and the
+        blocks are gone, and the error against the reference drops by more than half.
+        """,
+        {"compare": stack(V9.row(*tiles[:2]), V9.row(*tiles[2:4]), V9.row(*tiles[4:]))},
         facts,
     )
 
@@ -240,20 +296,21 @@ def step_shaded(lesson: Lesson, s: State) -> None:
         render's 0.25, so that it shows); the sun is untouched. A flat open
         surface has O = 0.5 everywhere, so what the eye sees is the variation: corners and
         the feet of objects darker (O > 0.5), edges and rims lighter (O < 0.5). Area
-        sampling paints it with one lookup per pixel; its grazing floors come out too light.
+        sampling paints it with one lookup per pixel; its grazing floors come out a little
+        too light.
         """,
         {"shaded": V9.row(*tiles)},
     )
 
 
-STEPS = (step_mipmaps, step_stats, step_term, step_shaded)
+STEPS = (step_mipmaps, step_stats, step_term, step_mip_vs_sat, step_shaded)
 
 INTRO = """
     Volumetric obscurance is the fraction of a sphere around each surface point that lies
     behind the depth buffer. Instead of sampling the depth buffer along many lines through
     the sphere, area sampling looks up the mean and the spread of the depths under the
-    sphere's screen footprint in a mip pyramid and integrates a uniform depth model in
-    closed form: one lookup per pixel, whatever the radius.
+    sphere's screen footprint (in summed-area tables or a mip pyramid) and integrates a
+    uniform depth model in closed form: one lookup per pixel, whatever the radius.
 """
 
 

@@ -7,11 +7,14 @@ depth distribution: three support depths with weights that reproduce the moments
 pinned at the pixel's depth. The obscurance is that distribution's mean occupied fraction of
 the sphere's chord, ``E_S(f) = sum_i w_i f(z_i)``. On the sushi bar:
 
-1. the four moment images ``E[u^j]`` of the normalised depth ``u`` from one mip lookup;
+1. the four moment images ``E[u^j]`` of the normalised depth ``u`` from one box-mean lookup
+   (summed-area tables, as lesson 14's area sampling);
 2. one pixel on a depth discontinuity: its three support depths and weights drawn against the
    true (chord-weighted) depth histogram of its footprint, and the chord;
 3. the slide's ramp ``f`` against the continuous one (and the sphere's volume fraction), each
-   with the reference and its error map, the RMSE of each option (ramp, pin, warp, dtype).
+   with the reference and its error map, the RMSE of each option (ramp, pin, warp, dtype,
+   footprint);
+4. the mip footprint against the summed-area square, side by side.
 
 Uses ``softrice.render(shadow_filter=None)``, ``softrice.obscurance.mbvo`` (``mbvo``,
 ``mbvo_terms``, ``occupancy``), ``softrice.msm.canonical_representation`` (through
@@ -95,12 +98,12 @@ def step_moments(lesson: Lesson, s: State) -> None:
         "Four moments of the footprint's depths",
         """
         The view depth is first mapped affinely to u in [1/16, 15/16] over the frame's depth
-        range (away from 0 and 1, where the biased moment matrix stays singular). The mip
-        pyramid then stores c, c u, c u^2, c u^3, c u^4 (c = covered), and the same trilinear
-        lookup as area sampling returns the four moments of the covered texels under the
-        footprint (shown on a log scale, 1st to 99th percentile: the far end of the counter
-        dominates a linear one). Higher moments look alike to the eye; what they add is the
-        *shape* of the distribution, which the next step reads out.
+        range (away from 0 and 1, where the biased moment matrix stays singular).
+        Summed-area tables of c, c u, c u^2, c u^3, c u^4 (c = covered) then give, with the
+        same square as area sampling (lesson 14), the four moments of the covered texels
+        under the footprint (shown on a log scale, 1st to 99th percentile: the far end of
+        the counter dominates a linear one). Higher moments look alike to the eye; what
+        they add is the *shape* of the distribution, which the next step reads out.
         """,
         {"moments": stack(V9.row(*tiles[:2]), V9.row(*tiles[2:]))},
         facts,
@@ -184,7 +187,7 @@ def step_pixel(lesson: Lesson, s: State) -> None:
         occupying nothing); where the footprint holds two surfaces, the other two
         supports land near them, so the occupied fraction comes from the right depths
         instead of a uniform smear. (The histogram is of the disk's texels weighted by chord
-        length; the moments come from the mip footprint, which is only similar.)
+        length; the moments come from the square footprint, which is only similar.)
         """,
         {"support": c.canvas},
         facts,
@@ -194,8 +197,12 @@ def step_pixel(lesson: Lesson, s: State) -> None:
 def options_table(s: State) -> list[str]:
     rows = [f"{'ramp':>11} {'pin':>6} {'warp':>11} {'dtype':>8}  RMSE vs reference"]
     ref = s.reference
-    rows.append(f"{'area sampling (h = sqrt(3) sigma)':>39}  "
-                f"{L14.rmse(AS.area_sampling(s.depth, s.radius, s.fov_y), ref):.4f}")  # fmt: skip
+    for fp in AS.FOOTPRINTS:
+        o = AS.area_sampling(s.depth, s.radius, s.fov_y, footprint=fp)
+        rows.append(f"{'area sampling (h = sqrt(3) sigma), ' + fp:>39}  {L14.rmse(o, ref):.4f}")
+    o = M.mbvo(s.depth, s.radius, s.fov_y, footprint="mip")
+    rows.append(f"{'MBVO defaults, footprint mip':>39}  {L14.rmse(o, ref):.4f}")
+    rows.append("MBVO, footprint sat:")
     for ramp in M.RAMPS:
         for pin in M.PINS:
             for warp in M.WARPS:
@@ -225,21 +232,50 @@ def step_ramps(lesson: Lesson, s: State) -> None:
         flip the result (the talk's "cel-shading-like effect with wrong values"; look for
         hard contours). The continuous ramp (z_b - z) / (z_b - z_a) falls smoothly from 1 to 0.
         The sphere's volume fraction behind z weights the chord's middle more; on this scene
-        it is no clearly better. The table measures every option against the reference;
-        the defaults are the best of them.
+        it is not clearly better. The table measures every option against the reference.
+        The defaults are the best in float32; in float64 the log and reciprocal warps do
+        better still, but lose badly in float32, the precision a GPU would have.
         """,
         {"ramps": stack(V9.row(*tiles), V9.row(*errors))},
         options_table(s),
     )
 
 
-STEPS = (step_moments, step_pixel, step_ramps)
+def step_footprints(lesson: Lesson, s: State) -> None:
+    ref = s.reference
+    mip = M.mbvo(s.depth, s.radius, s.fov_y, footprint="mip")
+    sat = M.mbvo(s.depth, s.radius, s.fov_y, footprint="sat")
+    tiles = [
+        V9.tile(L14.occlusion_grey(mip), "MBVO footprint = mip, 1 - O", TILE),
+        V9.tile(L14.occlusion_grey(sat), "MBVO footprint = sat, 1 - O", TILE),
+        V9.tile(L14.error_rgb(mip, ref), "mip - reference (coolwarm -0.3 .. 0.3)", TILE),
+        V9.tile(L14.error_rgb(sat, ref), "sat - reference", TILE),
+    ]
+    facts = [f"RMSE vs reference: mip {L14.rmse(mip, ref):.4f}, sat {L14.rmse(sat, ref):.4f}"]
+    lesson.step(
+        "Mip footprint against the summed-area square",
+        """
+        The moments are only as good as the footprint they are averaged over. With the
+        trilinear mip lookup, interpolating block moments adds the spread between blocks,
+        which rises and falls with the pixel's position in the coarse texel grid (bands
+        across the grazing floor), and the blocks are neither centred on the pixel nor
+        shaped alike from one level to the next (square halos around the stools). The
+        summed-area square (lesson 14) is centred on every pixel: the bands and blocks go,
+        and the error against the reference halves.
+        """,
+        {"footprints": stack(V9.row(*tiles[:2]), V9.row(*tiles[2:]))},
+        facts,
+    )
+
+
+STEPS = (step_moments, step_pixel, step_ramps, step_footprints)
 
 INTRO = """
     Area sampling models the depths under the sphere's footprint as uniform. Moment shadow
     maps showed that four moments describe a depth distribution much better: their
     canonical three-point representation puts the mass near the surfaces that are really
-    there. MBVO uses it to integrate the sphere's occupied fraction from one mip lookup.
+    there. MBVO uses it to integrate the sphere's occupied fraction from one box-mean lookup
+    of four moments.
 """
 
 

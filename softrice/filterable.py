@@ -17,8 +17,7 @@ resolve), the map is blurred with a separable Gaussian of ``sigma`` texels and, 
 from __future__ import annotations
 
 import numpy as np
-
-from softrice import transforms
+from numba import njit, prange
 
 TECHNIQUES = ("vsm", "msm", "msm16")
 
@@ -67,15 +66,41 @@ def bilinear(moments: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (1 - fy) * top + fy * bottom
 
 
+@njit(cache=True, parallel=True)
+def _sample_kernel(points, matrix, moments, depth_bias, b, z_f):
+    """Per point: clip = matrix (p, 1), texel coordinates, bilinear moments (float64)."""
+    size_v, size_u, k = moments.shape
+    for n in prange(points.shape[0]):
+        p0, p1, p2 = float(points[n, 0]), float(points[n, 1]), float(points[n, 2])
+        c = np.empty(4)
+        for r in range(4):
+            c[r] = p0 * matrix[r, 0] + p1 * matrix[r, 1] + p2 * matrix[r, 2] + matrix[r, 3]
+        u = (c[0] / c[3] + 1.0) * 0.5 * size_u
+        v = (1.0 - c[1] / c[3]) * 0.5 * size_v
+        z_f[n] = (c[2] / c[3] + 1.0) * 0.5 - depth_bias
+        x, y = u - 0.5, v - 0.5
+        x0, y0 = np.floor(x), np.floor(y)
+        fx, fy = x - x0, y - y0
+        i0 = min(max(int(y0), 0), size_v - 1)
+        j0 = min(max(int(x0), 0), size_u - 1)
+        i1, j1 = min(i0 + 1, size_v - 1), min(j0 + 1, size_u - 1)
+        for m in range(k):
+            top = (1.0 - fx) * moments[i0, j0, m] + fx * moments[i0, j1, m]
+            bottom = (1.0 - fx) * moments[i1, j0, m] + fx * moments[i1, j1, m]
+            b[n, m] = (1.0 - fy) * top + fy * bottom
+
+
 def sample_cascade(gbuffer, cascade, sel: np.ndarray, depth_bias: float = 0.0):
     """The filtered moments (N, k) float64 and the biased fragment depths z_f (N,) of the
     G-buffer pixels ``sel`` (a mask) in ``cascade``'s moment map: each pixel's point is
-    projected into the map and its moments interpolated bilinearly."""
-    clip = transforms.to_clip(gbuffer.position[sel].astype(np.float64), cascade.matrix)
-    ndc = clip[:, :3] / clip[:, 3:]
-    u = (ndc[:, 0] + 1) * 0.5 * cascade.size
-    v = (1 - ndc[:, 1]) * 0.5 * cascade.size
-    return bilinear(cascade.moments, u, v), (ndc[:, 2] + 1) * 0.5 - depth_bias
+    projected into the map and its moments interpolated bilinearly (as ``bilinear``, in one
+    Numba pass: the NumPy version spent most of the lookup's time in temporaries)."""
+    points = np.ascontiguousarray(gbuffer.position[sel])
+    n, k = points.shape[0], cascade.moments.shape[2]
+    b, z_f = np.empty((n, k)), np.empty(n)
+    matrix = np.ascontiguousarray(cascade.matrix, dtype=np.float64)
+    _sample_kernel(points, matrix, np.ascontiguousarray(cascade.moments), float(depth_bias), b, z_f)
+    return b, z_f
 
 
 def moment_visibility(

@@ -1,23 +1,28 @@
 """Area sampling (softrice.obscurance.area_sampling): footprint statistics and the V_c term.
 
 References used here, independent of the code under test: a float64 brute-force box mipmap
-and bilinear lookup written out with loops, numerical integration of the chord, the seed's
-literal V_c formula, and analytic facts (a camera-facing plane gives 0.5, a depth step moves
-the near side below 0.5 and the far side above it).
+and bilinear lookup written out with loops, a brute-force float64 mean over a square with
+each texel weighted by its covered area (for the summed-area tables), numerical integration
+of the chord, the seed's literal V_c formula, ``softrice.reference.exhaustive_obscurance``
+(the smoothness of the exact integral), and analytic facts (a camera-facing plane gives 0.5,
+a depth step moves the near side below 0.5 and the far side above it).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
 from softrice.obscurance import area_sampling as AS
-from softrice.obscurance._common import focal_pixels
+from softrice.obscurance._common import focal_pixels, pixel_radius
+from softrice.reference import exhaustive_obscurance
 
 FOV = 60.0
 DTYPES = (np.float32, np.float64)
+FOOTPRINTS = AS.FOOTPRINTS
 
 
 def plane(h=54, w=96, depth=3.0):
@@ -83,7 +88,7 @@ def test_footprint_means_match_brute_force_box_average(level):
     z = rng.uniform(1.0, 3.0, size=(32, 64))
     chans = np.stack([z, z * z], axis=-1)
     r_px = np.full(z.shape, r_px_for_level(level))
-    means, lv = AS.footprint_means(chans, r_px, np.float64)
+    means, lv = AS.footprint_means(chans, r_px, np.float64, footprint="mip")
     assert np.allclose(lv, level, atol=1e-12)
     for i, j in [(0, 0), (5, 17), (16, 31), (31, 63), (12, 50)]:
         expected = brute_lookup(chans, level, i, j)
@@ -95,10 +100,10 @@ def test_footprint_stats_mean_and_sigma_against_brute_force():
     rng = np.random.default_rng(2)
     z = rng.uniform(2.0, 4.0, size=(32, 64))
     # radius such that pixels of depth d read level log2(2 r_px) + bias: compare per pixel
-    st = AS.footprint_stats(z, 0.5, FOV)
+    st = AS.footprint_stats(z, 0.5, FOV, footprint="mip")
     chans = np.stack([np.ones_like(z), z, z * z], axis=-1)
     for i, j in [(3, 4), (20, 40), (31, 0)]:
-        m = brute_lookup(chans, st.level[i, j], i, j)
+        m = brute_lookup(chans, st.size[i, j], i, j)
         mu = m[1] / m[0]
         sigma = math.sqrt(m[2] / m[0] - mu * mu)
         # float64 throughout; the variance cancels ~2 digits (sigma/mu ~ 0.1), so 1e-9
@@ -107,34 +112,194 @@ def test_footprint_stats_mean_and_sigma_against_brute_force():
         assert st.coverage[i, j] == pytest.approx(1.0, abs=1e-12)
 
 
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
 @pytest.mark.parametrize("dtype", DTYPES)
-def test_subpixel_radius_reads_the_pixel_itself(dtype):
+def test_subpixel_radius_reads_the_pixel_itself(dtype, footprint):
     rng = np.random.default_rng(3)
     z = rng.uniform(1.0, 5.0, size=(20, 30))
-    st = AS.footprint_stats(z, 1e-6, FOV, dtype=dtype)
-    assert np.all(st.level == 0.0)
+    st = AS.footprint_stats(z, 1e-6, FOV, footprint=footprint, dtype=dtype)
+    if footprint == "mip":
+        assert np.all(st.size == 0.0)
+    else:
+        assert np.all(st.size <= 0.5)  # the square stays inside the pixel's texel
     np.testing.assert_array_equal(st.mu, z.astype(dtype))
     np.testing.assert_array_equal(st.sigma, 0.0)
 
 
 def test_huge_radius_clamps_to_top_level():
     z = np.random.default_rng(4).uniform(1.0, 5.0, size=(16, 32))
-    st = AS.footprint_stats(z, 1e6, FOV)
-    assert np.all(st.level == 5.0)  # 1 + floor(log2(32)) = 6 levels: top = 5
+    st = AS.footprint_stats(z, 1e6, FOV, footprint="mip")
+    assert np.all(st.size == 5.0)  # 1 + floor(log2(32)) = 6 levels: top = 5
     # the top level of a power-of-two image is the image mean, wherever it is read
     np.testing.assert_allclose(st.mu, z.mean(), rtol=1e-12)
 
 
-def test_empty_texels_lower_coverage_not_depth():
+def test_huge_radius_sat_square_is_the_whole_screen():
+    z = np.random.default_rng(4).uniform(1.0, 5.0, size=(15, 37))  # any size, not 2^k
+    st = AS.footprint_stats(z, 1e6, FOV, footprint="sat")
+    # the clipped square is the screen: mean and (two-pass) sigma of the image, float64
+    # sums of 555 terms in another order: 1e-12 relative
+    np.testing.assert_allclose(st.mu, z.mean(), rtol=1e-12)
+    np.testing.assert_allclose(st.sigma, z.std(), rtol=1e-10)  # E z^2 - mu^2 cancels ~1 digit
+    np.testing.assert_array_equal(st.coverage, 1.0)
+
+
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_empty_texels_lower_coverage_not_depth(footprint):
     z = plane(32, 64, 2.0)
     z[:, :32] = np.nan
-    st = AS.footprint_stats(z, 0.3, FOV)
+    st = AS.footprint_stats(z, 0.3, FOV, footprint=footprint)
     covered = ~np.isnan(z)
     # covered texels all at depth 2: their mean is exactly 2 and sigma 0 (up to rounding)
     np.testing.assert_allclose(st.mu[covered], 2.0, rtol=1e-12)
     np.testing.assert_allclose(st.sigma[covered], 0.0, atol=1e-6)
     assert st.coverage[covered].min() < 0.9  # next to the empty half the footprint is partly open
     assert np.isnan(st.mu[~covered]).all()
+
+
+# --------------------------------------------------------------------------- summed-area tables
+
+
+def brute_box_mean(img: np.ndarray, i: int, j: int, a: float) -> np.ndarray:
+    """Mean of ``img`` (H, W, C) over the square of half-width ``a`` around pixel centre
+    (j + 1/2, i + 1/2), clipped to the screen, texels weighted by covered area (float64)."""
+    h, w = img.shape[:2]
+    if a <= 0.5:
+        return img[i, j].astype(np.float64)
+    x0, x1 = max(j + 0.5 - a, 0.0), min(j + 0.5 + a, float(w))
+    y0, y1 = max(i + 0.5 - a, 0.0), min(i + 0.5 + a, float(h))
+    k = np.arange(w)
+    wx = np.clip(np.minimum(k + 1, x1) - np.maximum(k, x0), 0.0, None)
+    k = np.arange(h)
+    wy = np.clip(np.minimum(k + 1, y1) - np.maximum(k, y0), 0.0, None)
+    weight = wy[:, None] * wx[None, :]
+    return (weight[..., None] * img).sum(axis=(0, 1)) / weight.sum()
+
+
+def test_sat_box_means_match_brute_force():
+    rng = np.random.default_rng(11)
+    h, w = 23, 37
+    chans = np.stack([rng.uniform(0, 1, (h, w)), rng.normal(1000.0, 100.0, (h, w))], axis=-1)
+    # random half-widths: inside one texel, a few texels, past the borders, past the screen
+    a = rng.choice([0.3, 0.5, 0.5001, 1.0, 2.7, 6.25, 15.0, 60.0], size=(h, w))
+    a = a * rng.uniform(0.9, 1.1, size=(h, w))
+    a[3, 4] = np.nan
+    got = AS.box_means(chans, a)
+    assert np.isnan(got[3, 4]).all()
+    scale = np.abs(chans).max(axis=(0, 1))
+    for i in range(h):
+        for j in range(w):
+            if (i, j) == (3, 4):
+                continue
+            # float64 sums of <= 851 terms in another order, values <= ~1.4e3: rounding
+            # <= ~1e-15 of the largest value (measured 1.3e-15); 1e-13 of it still catches a
+            # misplaced texel (an error of order 1e-3 of the value or more)
+            err = np.abs(got[i, j] - brute_box_mean(chans, i, j, a[i, j]))
+            assert np.all(err <= 1e-13 * scale), (i, j, a[i, j], err)
+
+
+def test_sat_footprint_uses_the_derived_half_width():
+    # equal per-axis variance: square a^2 / 3 = chord-weighted disk 0.2 r^2 (module docstring)
+    assert AS.SAT_HALF_WIDTH**2 / 3 == pytest.approx(0.2, rel=1e-15)
+    rng = np.random.default_rng(12)
+    z = rng.uniform(1.0, 3.0, size=(20, 30))
+    chans = np.stack([z, z * z], axis=-1)
+    r_px = rng.uniform(0.1, 12.0, size=z.shape)
+    means, half = AS.footprint_means(chans, r_px, np.float64, footprint="sat")
+    np.testing.assert_array_equal(half, AS.SAT_HALF_WIDTH * r_px)
+    for i, j in [(0, 0), (7, 13), (19, 29), (10, 2)]:
+        # as above: float64 rounding, values <= 9
+        np.testing.assert_allclose(means[i, j], brute_box_mean(chans, i, j, half[i, j]),
+                                   rtol=0, atol=1e-13 * 9)  # fmt: skip
+
+
+def test_sat_stats_keep_a_small_sigma_far_away():
+    """Depths ~100 m, sphere radius 0.05 m, depth bumps of 1e-4 m: the table sums of z^2
+    reach ~3e9 while the footprint's variance is ~1e-8 (compare with a float64 two-pass
+    sigma)."""
+    h, w = 64, 96
+    rng = np.random.default_rng(13)
+    z = 100.0 + 1e-4 * rng.standard_normal((h, w))
+    z[:, :40] = 1000.0  # a far wall: large totals in the tables, outside the tested footprints
+    fov = 2 * math.degrees(math.atan(32 / 12000.0))  # 12000 px per metre at depth 1: r_px ~ 6
+    st = AS.footprint_stats(z, 0.05, fov, footprint="sat", dtype=np.float64)
+    half = AS.SAT_HALF_WIDTH * pixel_radius(z, 0.05, fov)
+    for i, j in [(20, 60), (32, 70), (40, 85), (10, 50)]:
+        assert 4.0 < half[i, j] < 5.5 and j - half[i, j] > 40  # inside the bumpy part
+        mu = brute_box_mean(z[..., None], i, j, half[i, j])[0]
+        var = brute_box_mean((z[..., None] - mu) ** 2, i, j, half[i, j])[0]  # two-pass
+        # E z^2 - mu^2 in float64 loses eps * mu^2 = 2.2e-12 m^2 of a ~1e-8 m^2 variance:
+        # ~1e-4 of sigma (measured <= 7e-5). Measured on these pixels, a plain float64 table
+        # is off by up to 1.4e-1, and one of values minus a global offset (the channel's
+        # mid-range) by up to 3.2e-2: 1e-3 separates them from the double-double table.
+        assert st.sigma[i, j] == pytest.approx(math.sqrt(var), rel=1e-3)
+        assert st.mu[i, j] == pytest.approx(mu, rel=1e-14)
+
+
+def perspective_floor(h=128, w=96, c0=8.0):
+    """View depth of a plane seen at an angle: 1 / depth affine in the row (f / (i + c0))."""
+    i = np.arange(h) + 0.5
+    return np.repeat((focal_pixels(h, FOV) / (i + c0))[:, None], w, axis=1)
+
+
+def roughness(o: np.ndarray, rows: np.ndarray) -> float:
+    """Largest |second difference| down the middle column over ``rows`` (a boolean mask)."""
+    col = o[:, o.shape[1] // 2].astype(np.float64)
+    keep = rows[1:-1] & rows[:-2] & rows[2:]
+    return float(np.abs(np.diff(col, 2))[keep].max())
+
+
+@pytest.fixture(scope="module")
+def floor_case():
+    z = perspective_floor()
+    r = 0.5  # r_px 8 .. 45 on the rows whose disk stays on screen
+    r_px = pixel_radius(z, r, FOV)[:, 0]
+    i = np.arange(z.shape[0]) + 0.5
+    rows = (i - r_px > 0) & (i + r_px < z.shape[0])
+    return z, r, rows, roughness(exhaustive_obscurance(z, r, FOV), rows)
+
+
+# The exact integral over nearest texels is itself slightly rough (disk edges cross texel
+# boundaries: measured max |second difference| 1.2e-3). "No banding" = no rougher than 4 times
+# that: the square's edges crossing texels leave sat at 0.4x (this technique) and 2.4x (MBVO,
+# whose pinned weight follows the discrete shape), while the mip lookup's periodic
+# between-block variance measured 10x (here) and 26x (MBVO).
+BANDING = 4.0
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_sat_tilted_plane_has_no_banding(floor_case, dtype):
+    z, r, rows, ref_rough = floor_case
+    o = AS.area_sampling(z, r, FOV, footprint="sat", dtype=dtype)
+    assert roughness(o, rows) < BANDING * ref_rough
+
+
+def test_mip_tilted_plane_bands(floor_case):
+    """Documents the mip lookup's artefact: the same check fails for footprint='mip'."""
+    z, r, rows, ref_rough = floor_case
+    o = AS.area_sampling(z, r, FOV, footprint="mip")
+    assert roughness(o, rows) > BANDING * ref_rough
+
+
+def test_sat_is_the_same_for_any_thread_count():
+    rng = np.random.default_rng(14)
+    z = np.kron(rng.uniform(1.0, 9.0, (6, 9)), np.ones((7, 7)))
+    n = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = AS.area_sampling(z, 0.3, FOV, footprint="sat")
+    finally:
+        numba.set_num_threads(n)
+    np.testing.assert_array_equal(AS.area_sampling(z, 0.3, FOV, footprint="sat"), one)
+
+
+def test_box_means_rejects_bad_input():
+    with pytest.raises(ValueError, match="half_width"):
+        AS.box_means(np.ones((4, 4, 1)), -np.ones((4, 4)))
+    with pytest.raises(ValueError, match="finite"):
+        AS.box_means(np.full((4, 4, 1), np.inf), np.ones((4, 4)))
+    with pytest.raises(ValueError, match="channels"):
+        AS.box_means(np.ones((4, 4)), np.ones((4, 4)))
 
 
 # --------------------------------------------------------------------------- the V_c term
@@ -192,41 +357,46 @@ def test_sigma_to_zero_limit(mu):
 # --------------------------------------------------------------------------- area_sampling
 
 
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
 @pytest.mark.parametrize("dtype", DTYPES)
 @pytest.mark.parametrize("spread", [AS.SPREAD_SLIDE, AS.SPREAD_MATCHED])
-def test_camera_facing_plane_gives_one_half(dtype, spread):
-    o = AS.area_sampling(plane(), 0.3, FOV, spread=spread, dtype=dtype)
+def test_camera_facing_plane_gives_one_half(dtype, spread, footprint):
+    o = AS.area_sampling(plane(), 0.3, FOV, spread=spread, footprint=footprint, dtype=dtype)
     assert o.dtype == np.float32
     # sigma = 0 exactly (all texels equal) and mu = d, so O = (d - mu) / 2R + 1/2 = 0.5 exactly
-    np.testing.assert_array_equal(o[8:-8, 8:-8], 0.5)
+    # (also at the border: clamp-to-edge and clipping both see the same depth)
+    np.testing.assert_array_equal(o, 0.5)
 
 
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
 @pytest.mark.parametrize("dtype", DTYPES)
 @pytest.mark.parametrize("radius", [1e-7, 0.05, 0.3, 1e3, 1e7])
-def test_range_and_no_nan_on_hard_input(dtype, radius):
+def test_range_and_no_nan_on_hard_input(dtype, radius, footprint):
     rng = np.random.default_rng(5)
     blocks = rng.uniform(0.5, 50.0, size=(6, 12))
     z = np.kron(blocks, np.ones((9, 8)))  # depth discontinuities everywhere
     z[:, :4] = 2.0  # a flat strip: sigma = 0 in it
-    o = AS.area_sampling(z, radius, FOV, dtype=dtype)
+    o = AS.area_sampling(z, radius, FOV, footprint=footprint, dtype=dtype)
     assert not np.isnan(o).any()
     assert o.min() >= 0.0 and o.max() <= 1.0
 
 
-def test_empty_background_is_nan_only_at_empty_pixels():
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_empty_background_is_nan_only_at_empty_pixels(footprint):
     z = step_image()
     z[:10] = np.nan
     z[30:35, 60:70] = np.nan
-    o = AS.area_sampling(z, 0.2, FOV)
+    o = AS.area_sampling(z, 0.2, FOV, footprint=footprint)
     np.testing.assert_array_equal(np.isnan(o), np.isnan(z))
     # open space next to the empty band lowers the obscurance below the plane's 0.5
     assert o[10, 20] < 0.45
 
 
-def test_depth_step_sides():
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_depth_step_sides(footprint):
     near, far, r = 2.0, 3.0, 0.1  # far side 10 R behind the near side
     z = step_image(54, 96, near, far)
-    o = AS.area_sampling(z, r, FOV)
+    o = AS.area_sampling(z, r, FOV, footprint=footprint)
     r_px = r * focal_pixels(54, FOV) / near
     row = o[27]
     near_side = row[int(48 - r_px) : 48]
@@ -237,11 +407,12 @@ def test_depth_step_sides():
     assert np.all((row >= 0) & (row <= 1))
 
 
-def test_float32_and_float64_agree_on_a_tilted_plane():
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_float32_and_float64_agree_on_a_tilted_plane(footprint):
     h, w = 54, 96
     z = np.linspace(2.0, 6.0, w)[None, :].repeat(h, axis=0)
-    o64 = AS.area_sampling(z, 0.2, FOV, dtype=np.float64)
-    o32 = AS.area_sampling(z, 0.2, FOV, dtype=np.float32)
+    o64 = AS.area_sampling(z, 0.2, FOV, footprint=footprint, dtype=np.float64)
+    o32 = AS.area_sampling(z, 0.2, FOV, footprint=footprint, dtype=np.float32)
     # sigma / mu >= ~1e-2 here: float32's E z^2 - mu^2 keeps ~3 digits of the variance,
     # so O (slope <= 1/sigma in mu) agrees to ~1e-3; 5e-3 leaves room, 0.05 would be a bug
     assert np.abs(o64 - o32).max() < 5e-3
@@ -261,6 +432,7 @@ def test_float32_and_float64_agree_on_a_tilted_plane():
         {"spread": -1.0},
         {"dtype": np.int64},
         {"level_bias": np.nan},
+        {"footprint": "disk"},
     ],
 )
 def test_bad_input_raises_value_error(kwargs):

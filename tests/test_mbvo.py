@@ -2,20 +2,26 @@
 
 References used here: moments of explicitly constructed discrete distributions (float64),
 the known three-point distribution a representation must recover, brute-force sphere volume
-fractions, and analytic facts (camera-facing plane = 0.5, depth step sides).
+fractions, brute-force box means of the moment channels, the smoothness of
+``softrice.reference.exhaustive_obscurance``, and analytic facts (camera-facing plane = 0.5,
+depth step sides).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
 from softrice import msm
+from softrice.obscurance import area_sampling as AS
 from softrice.obscurance import mbvo as M
-from softrice.obscurance._common import focal_pixels
+from softrice.obscurance._common import focal_pixels, pixel_radius
+from softrice.reference import exhaustive_obscurance
 
 FOV = 60.0
 DTYPES = (np.float32, np.float64)
+FOOTPRINTS = AS.FOOTPRINTS
 
 
 def moments_of(z, w):
@@ -115,12 +121,13 @@ def plane(h=54, w=96, depth=3.0):
     return np.full((h, w), depth)
 
 
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
 @pytest.mark.parametrize("dtype", DTYPES)
 @pytest.mark.parametrize("ramp", M.RAMPS)
 @pytest.mark.parametrize("warp", M.WARPS)
 @pytest.mark.parametrize("pin", M.PINS)
-def test_camera_facing_plane_gives_one_half(dtype, ramp, warp, pin):
-    o = M.mbvo(plane(), 0.3, FOV, ramp=ramp, warp=warp, pin=pin, dtype=dtype)
+def test_camera_facing_plane_gives_one_half(dtype, ramp, warp, pin, footprint):
+    o = M.mbvo(plane(), 0.3, FOV, ramp=ramp, warp=warp, pin=pin, footprint=footprint, dtype=dtype)
     assert o.dtype == np.float32
     # one depth at u = 1/2 plus the bias's alpha/2 at u = 0 and 1 (f = 1 and 0): exactly 0.5
     # in float64. float32 rounds the biased variance alpha/4 ~ 7.5e-7 to a few %, and its
@@ -134,43 +141,47 @@ def test_camera_facing_plane_gives_one_half(dtype, ramp, warp, pin):
     np.testing.assert_allclose(o[8:-8, 8:-8], 0.5, atol=tol)
 
 
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
 @pytest.mark.parametrize("dtype", DTYPES)
 @pytest.mark.parametrize("radius", [1e-7, 0.05, 0.3, 1e3, 1e7])
 @pytest.mark.parametrize("ramp", M.RAMPS)
-def test_range_and_no_nan_on_hard_input(dtype, radius, ramp):
+def test_range_and_no_nan_on_hard_input(dtype, radius, ramp, footprint):
     rng = np.random.default_rng(5)
     blocks = rng.uniform(0.05, 200.0, size=(6, 12))
     z = np.kron(blocks, np.ones((9, 8)))  # depth discontinuities everywhere
     z[:, :4] = 2.0  # flat strip: one-point footprints
-    o = M.mbvo(z, radius, FOV, ramp=ramp, dtype=dtype)
+    o = M.mbvo(z, radius, FOV, ramp=ramp, footprint=footprint, dtype=dtype)
     assert not np.isnan(o).any()
     assert o.min() >= 0.0 and o.max() <= 1.0
 
 
-def test_subpixel_radius_gives_the_step_function_of_the_pixel():
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_subpixel_radius_gives_the_step_function_of_the_pixel(footprint):
     z = np.random.default_rng(6).uniform(1.0, 5.0, size=(20, 30))
-    o = M.mbvo(z, 1e-6, FOV)
+    o = M.mbvo(z, 1e-6, FOV, footprint=footprint)
     # the footprint is the pixel itself: one depth d, f(d) = 0.5 (up to the 1e-9 bias)
     np.testing.assert_allclose(o, 0.5, atol=1e-6)
 
 
-def test_empty_background_is_nan_only_at_empty_pixels():
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_empty_background_is_nan_only_at_empty_pixels(footprint):
     z = plane()
     z[:, 48:] = 5.0
     z[:10] = np.nan
     z[30:35, 60:70] = np.nan
-    o = M.mbvo(z, 0.2, FOV)
+    o = M.mbvo(z, 0.2, FOV, footprint=footprint)
     np.testing.assert_array_equal(np.isnan(o), np.isnan(z))
     assert o[10, 20] < 0.45  # open space next to the empty band
 
 
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
 @pytest.mark.parametrize("ramp", M.RAMPS)
 @pytest.mark.parametrize("dtype", DTYPES)
-def test_depth_step_sides(ramp, dtype):
+def test_depth_step_sides(ramp, dtype, footprint):
     near, far, r = 2.0, 3.0, 0.1
     z = plane(54, 96, near)
     z[:, 48:] = far
-    o = M.mbvo(z, r, FOV, ramp=ramp, dtype=dtype)
+    o = M.mbvo(z, r, FOV, ramp=ramp, footprint=footprint, dtype=dtype)
     r_px = r * focal_pixels(54, FOV) / near
     row = o[27]
     near_side = row[int(48 - r_px) : 48]
@@ -181,14 +192,15 @@ def test_depth_step_sides(ramp, dtype):
     assert far_side.min() >= 0.5 - 1e-4 and far_side.max() > 0.55
 
 
-def test_two_depth_footprint_is_represented_exactly():
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_two_depth_footprint_is_represented_exactly(footprint):
     """A footprint with exactly two depths is the two-point (singular) case: MBVO's E_S(f)
     is then the exact mean of f over the footprint's depths."""
     near, far, r = 2.0, 2.05, 0.1  # far side *inside* the chord of the near pixels
     z = plane(32, 64, near)
     z[:, 32:] = far
-    t = M.mbvo_terms(z, r, FOV, alpha=0.0)
-    o = M.mbvo(z, r, FOV, alpha=0.0)
+    t = M.mbvo_terms(z, r, FOV, alpha=0.0, footprint=footprint)
+    o = M.mbvo(z, r, FOV, alpha=0.0, footprint=footprint)
     i, j = 16, 30
     b = t["b"][i, j]
     wp = t["warp"]
@@ -200,10 +212,11 @@ def test_two_depth_footprint_is_represented_exactly():
     assert o[i, j] == pytest.approx(expected, abs=1e-5)
 
 
-def test_float32_and_float64_agree_on_a_tilted_plane():
+@pytest.mark.parametrize("footprint", FOOTPRINTS)
+def test_float32_and_float64_agree_on_a_tilted_plane(footprint):
     z = np.linspace(2.0, 6.0, 96)[None, :].repeat(54, axis=0)
-    o64 = M.mbvo(z, 0.2, FOV, dtype=np.float64)
-    o32 = M.mbvo(z, 0.2, FOV, dtype=np.float32)
+    o64 = M.mbvo(z, 0.2, FOV, footprint=footprint, dtype=np.float64)
+    o32 = M.mbvo(z, 0.2, FOV, footprint=footprint, dtype=np.float32)
     # a linear ramp is symmetric about d to first order: 0.5 (the footprint's depth range,
     # 10x the chord, makes f a step at d; perspective is absent from a synthetic ramp)
     np.testing.assert_allclose(o64[10:-10, 10:-10], 0.5, atol=0.02)
@@ -224,6 +237,7 @@ def test_float32_and_float64_agree_on_a_tilted_plane():
         {"alpha": 2.0},
         {"dtype": np.float16},
         {"level_bias": 100.0},
+        {"footprint": "gauss"},
     ],
 )
 def test_bad_input_raises_value_error(kwargs):
@@ -231,3 +245,86 @@ def test_bad_input_raises_value_error(kwargs):
     args.update(kwargs)
     with pytest.raises(ValueError):
         M.mbvo(args.pop("view_depth"), args.pop("radius"), args.pop("fov_y"), **args)
+
+
+# --------------------------------------------------------------------------- footprint="sat"
+
+
+def brute_box_mean(img: np.ndarray, i: int, j: int, a: float) -> np.ndarray:
+    """Mean of ``img`` (H, W, C) over the square of half-width ``a`` around pixel centre
+    (j + 1/2, i + 1/2), clipped to the screen, texels weighted by covered area (float64)."""
+    h, w = img.shape[:2]
+    x0, x1 = max(j + 0.5 - a, 0.0), min(j + 0.5 + a, float(w))
+    y0, y1 = max(i + 0.5 - a, 0.0), min(i + 0.5 + a, float(h))
+    wx = np.clip(np.minimum(np.arange(w) + 1, x1) - np.maximum(np.arange(w), x0), 0.0, None)
+    wy = np.clip(np.minimum(np.arange(h) + 1, y1) - np.maximum(np.arange(h), y0), 0.0, None)
+    weight = wy[:, None] * wx[None, :]
+    return (weight[..., None] * img).sum(axis=(0, 1)) / weight.sum()
+
+
+def test_sat_moments_are_box_moments():
+    rng = np.random.default_rng(7)
+    z = rng.uniform(1.0, 9.0, size=(24, 40))
+    z[:5, :7] = np.nan  # empty texels: moments of the covered ones, coverage below 1
+    b, coverage, wp, half = M.footprint_moments(z, 0.3, FOV, footprint="sat")
+    np.testing.assert_array_equal(half, AS.SAT_HALF_WIDTH * pixel_radius(z, 0.3, FOV))
+    covered = ~np.isnan(z)
+    u = np.where(covered, wp.to_u(np.where(covered, z, 1.0)), 0.0)
+    chans = np.stack([covered * u**k for k in range(5)], axis=-1)
+    for i, j in [(6, 8), (0, 39), (23, 0), (12, 20), (5, 3)]:
+        m = brute_box_mean(chans, i, j, half[i, j])
+        # float64, u in [1/16, 15/16]: rounding ~1e-16 per term of <= 960 terms
+        np.testing.assert_allclose(b[i, j], m[1:] / m[0], rtol=1e-12)
+        assert coverage[i, j] == pytest.approx(m[0], abs=1e-14)
+    assert coverage[5, 3] < 0.9  # just below the empty corner
+
+
+@pytest.fixture(scope="module")
+def floor_case():
+    """A plane seen at an angle: 1 / view depth affine in the row; rows whose disk stays on
+    screen, and the roughness of the exact integral there."""
+    h, w, r = 128, 96, 0.5  # r_px 8 .. 45 on the kept rows
+    i = np.arange(h) + 0.5
+    z = np.repeat((focal_pixels(h, FOV) / (i + 8.0))[:, None], w, axis=1)
+    r_px = pixel_radius(z, r, FOV)[:, 0]
+    rows = (i - r_px > 0) & (i + r_px < h)
+    return z, r, rows, roughness(exhaustive_obscurance(z, r, FOV), rows)
+
+
+def roughness(o: np.ndarray, rows: np.ndarray) -> float:
+    """Largest |second difference| down the middle column over ``rows`` (a boolean mask)."""
+    col = o[:, o.shape[1] // 2].astype(np.float64)
+    keep = rows[1:-1] & rows[:-2] & rows[2:]
+    return float(np.abs(np.diff(col, 2))[keep].max())
+
+
+# As in test_area_sampling: the exact integral over nearest texels has max |second
+# difference| 1.2e-3 here (disk edges crossing texels); "no banding" = at most 4 times that.
+# Measured: sat 2.4x (the pinned weight follows the discrete depth histogram as the square's
+# edges cross texels, float32 and float64 alike), mip 26x (periodic between-block variance).
+BANDING = 4.0
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_sat_tilted_plane_has_no_banding(floor_case, dtype):
+    z, r, rows, ref_rough = floor_case
+    o = M.mbvo(z, r, FOV, footprint="sat", dtype=dtype)
+    assert roughness(o, rows) < BANDING * ref_rough
+
+
+def test_mip_tilted_plane_bands(floor_case):
+    """Documents the mip lookup's artefact: the same check fails for footprint='mip'."""
+    z, r, rows, ref_rough = floor_case
+    assert roughness(M.mbvo(z, r, FOV, footprint="mip"), rows) > BANDING * ref_rough
+
+
+def test_sat_is_the_same_for_any_thread_count():
+    rng = np.random.default_rng(8)
+    z = np.kron(rng.uniform(1.0, 9.0, (6, 9)), np.ones((7, 7)))
+    n = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = M.mbvo(z, 0.3, FOV, footprint="sat")
+    finally:
+        numba.set_num_threads(n)
+    np.testing.assert_array_equal(M.mbvo(z, 0.3, FOV, footprint="sat"), one)

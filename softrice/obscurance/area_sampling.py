@@ -2,10 +2,11 @@
 
 Seed notes section 3 (Loos and Sloan, I3D 2010, "area sampling"); lesson 14. Line sampling
 reads many depths per pixel. Area sampling reads one *statistical description* of the depths
-under the sphere's screen footprint instead, as variance shadow maps do: mipmaps of the view
-depth ``z`` and of ``z^2`` give, in one trilinear lookup, the footprint's mean ``mu`` and
-standard deviation ``sigma``. The depths are then assumed uniform on
-``[mu - h, mu + h]``, ``h = spread * sigma``.
+under the sphere's screen footprint instead, as variance shadow maps do: box means of the
+view depth ``z`` and of ``z^2`` over the footprint, read in constant time per pixel from
+summed-area tables (or mipmaps, ``footprint``, below), give its mean ``mu`` and standard
+deviation ``sigma``. The depths are then assumed uniform on ``[mu - h, mu + h]``,
+``h = spread * sigma``.
 
 The obscurance is the occupied fraction of the central chord ``[z_a, z_b] = [d - R, d + R]``
 through the sphere (``d`` the pixel's view depth, ``R`` the sphere radius). A point of the
@@ -33,30 +34,76 @@ footprint, where the slide's ``a = -1/(2 sigma)`` divides by zero).
 ``spread``: a uniform distribution of standard deviation ``sigma`` has half-width
 ``sqrt(3) sigma``, not the slide's ``sigma``. Measured on the sushi bar (320 x 180, default
 radius, RMSE against ``softrice.reference.exhaustive_obscurance``; a constant 0.5 scores
-0.102): spread 1 gives 0.147, ``sqrt(3)`` 0.092 (float32 and float64 alike), so ``SPREAD`` is
-``sqrt(3)``. (Modelling ``log z`` or ``-1/z`` as uniform, with the chord's ramp taken linear in the
-warped depth, measured worse, 0.095 and 0.099, and was dropped.)
+0.102): spread 1 gives 0.081 (0.147 with the mip footprint), ``sqrt(3)`` 0.038 (0.092), float32
+and float64 alike, so ``SPREAD`` is ``sqrt(3)``. (Modelling ``log z`` or ``-1/z`` as uniform,
+with the chord's ramp taken linear in the warped depth, measured worse with the mip footprint,
+0.095 and 0.099, and was dropped.)
 
-Footprint statistics (shared with ``mbvo``): ``footprint_means`` looks up any set of channels
-in their box mip pyramid (``softrice.filtering.generate_mipmaps``) at level
+Footprint statistics (shared with ``mbvo``): ``footprint_means`` averages any set of channels
+over a footprint of the sphere's disk, in one of two ways (``footprint``):
+
+``"sat"`` (default): the exact mean over a *square centred on the pixel centre* of
+half-width ``a = SAT_HALF_WIDTH * r_px``, clipped to the screen (the off-screen part is
+dropped, as in the exact definition), from summed-area tables (Crow, SIGGRAPH 1984; Hensley
+et al., "Fast summed-area table generation and its applications", Eurographics 2005;
+Lauritzen, "Summed-area variance shadow maps", GPU Gems 3 ch. 8). A table entry ``S[y, x]``
+is the sum of the texels above and left of ``(x, y)``; a rectangle of whole texels is the
+sum of four entries ``S[y1, x1] - S[y0, x1] - S[y1, x0] + S[y0, x0]``. A fractional ``a`` is
+exact too: the square is cut into 3 x 3 rectangles (the whole texels, the partly covered
+edge rows and columns, the corner texels), each weighted by the fraction of its texels the
+square covers (``box_means``). The half-width is derived like the mip bias below: a square of
+half-width ``a`` has per-axis variance ``a^2 / 3``, the disk with each line weighted by its
+chord ``v`` has ``0.2 r_px^2``, so ``a = sqrt(0.6) r_px = 0.775 r_px`` (measured RMSE, AS /
+MBVO at 320 x 180: ``a = 0.6 r_px`` 0.040 / 0.042, ``0.775 r_px`` 0.038 / 0.034, equal area
+``0.886 r_px`` 0.043 / 0.035, ``r_px`` 0.050 / 0.039). ``a <= 1/2`` (a disk narrower than
+about 0.65 px) reads the pixel's own texel: ``sigma = 0``.
+
+Precision: a table entry sums up to ``H W`` texels (for ``z^2`` on a frame reaching 1000 m,
+~3e9), and the difference of four float64 entries keeps only ``eps * 3e9 ~ 7e-7`` absolute,
+more than the variance of a nearly flat footprint at 100 m (1e-8 m^2 for 0.1 mm bumps). So the
+tables are built in float64 whatever ``dtype`` and stored as double-double numbers (``hi +
+lo``, each sum kept exact by Knuth's TwoSum, ~106 bits), and what is rounded to float64 is
+each rectangle's sum minus ``n v`` (``n`` texels times the pixel's own value ``v``, exact
+by Dekker's TwoProduct): the deviations from the pixel, which are small where the footprint
+is nearly flat and exactly 0 where it is flat (so a camera-facing plane still gets
+``sigma = 0`` and ``O = 0.5`` exactly). Measured (tests): ``sigma`` of 1e-4 m at 100 m next
+to a 1000 m wall agrees with a float64 two-pass sum to 7e-5; a plain float64 table is off by
+up to 14 %, one with a global offset (each channel minus its mid-range) by up to 3 %. The
+channels are rounded to ``dtype`` before (the precision of the texture they would be
+rendered to) and the means after.
+
+``"mip"``: one trilinear lookup in the channels' box mip pyramid
+(``softrice.filtering.generate_mipmaps``, stored in ``dtype``) at level
 ``L = log2(2 r_px) + level_bias`` (a texel of level ``log2(2 r_px)`` is as wide as the disk),
 clamped to the pyramid, bilinear within a level, linear between levels ``floor(L)`` and
-``floor(L) + 1``. The lookup point is the pixel centre. Box plus bilinear tent of texel width
-``T`` has variance ``T^2 / 4`` per axis; the disk with each line weighted by its chord
-``v`` has ``0.2 r_px^2``, so ``LEVEL_BIAS = log2(sqrt(0.2)) = -1.16`` matches the two
-(``T = 0.89 r_px``). Measured RMSE (as above, spread ``sqrt(3)``): bias 0 -> 0.123, -1 ->
-0.096, -1.16 -> 0.092, -2 -> 0.075 (a sharper footprint wins further on this scene; the
-default keeps the derived value). A disk narrower than about one pixel reads level 0 at the
-pixel's own texel centre: the pixel itself, ``sigma = 0``. A disk wider than the screen
-reads the top (1 x 1) level.
+``floor(L) + 1``, at the pixel centre. Box plus bilinear tent of texel width ``T`` has
+variance ``T^2 / 4`` per axis, so ``LEVEL_BIAS = log2(sqrt(0.2)) = -1.16`` matches the disk
+(``T = 0.89 r_px``). Measured RMSE (320 x 180, spread ``sqrt(3)``): bias 0 -> 0.123, -1 ->
+0.096, -1.16 -> 0.092, -2 -> 0.075. A disk narrower than about one pixel reads level 0 (the
+pixel itself, ``sigma = 0``); one wider than the screen the top (1 x 1) level; border texels
+are clamped (clamp-to-edge). Its artefacts, why ``"sat"`` replaced it: the bilinear
+interpolation of block means adds the variance *between* the blocks,
+``t (1 - t) (mu_1 - mu_0)^2`` for weight ``t``, which is 0 where the pixel sits on a coarse
+texel centre and largest half-way, so ``sigma`` varies periodically with the pixel's position
+in the level's texel grid (bands of period ``2^L`` on grazing floors); the switch between
+levels changes the footprint's shape and the blocks are not centred on the pixel (square
+halos around objects). On a plane seen at an angle the largest second difference of ``O``
+down the screen is 10 x that of the exact integral for mip, 0.4 x for sat (tests).
+
+Measured (sushi bar, default radius, RMSE against ``exhaustive_obscurance``; constant 0.5:
+0.102; time: one run at 1280 x 720 on a shared two-core machine, tables or pyramid included)::
+
+    footprint  dtype    320 x 180   640 x 360   1280 x 720
+    mip        float64  0.0919      0.0919      0.62 s
+    mip        float32  0.0919      0.0919
+    sat        float64  0.0377      0.0380      0.49 s
+    sat        float32  0.0377      0.0380
 
 Empty texels are open space: depth ``+inf``, behind every chord. A depth of infinity cannot
-go into a mipmap, so it is kept out of the moments exactly: every channel is multiplied by a
+be averaged, so it is kept out of the moments exactly: every channel is multiplied by a
 coverage ``c`` (1 covered, 0 empty) and ``c`` itself is a channel. The lookup returns the
 covered fraction and the moments of the covered depths; the empty fraction is a point mass at
-``+inf`` with occupancy 0, hence the factor ``coverage`` above. Border texels are clamped
-(clamp-to-edge), so a footprint reaching off-screen reuses the border texels (the exact
-definition drops the off-screen part; both weight what is on screen).
+``+inf`` with occupancy 0, hence the factor ``coverage`` above.
 """
 
 from __future__ import annotations
@@ -79,6 +126,12 @@ SPREAD = SPREAD_MATCHED
 #: Mip level offset: texel width 2 sqrt(0.2) r_px, so the box + bilinear-tent footprint has
 #: the variance of the chord-weighted disk (module docstring).
 LEVEL_BIAS = math.log2(math.sqrt(0.2))
+#: How the footprint is looked up: box mip pyramid (trilinear) or summed-area tables.
+FOOTPRINTS = ("mip", "sat")
+FOOTPRINT = "sat"
+#: Half-width of the summed-area square in units of r_px: a square of half-width a has the
+#: per-axis variance a^2 / 3 of the chord-weighted disk's 0.2 r_px^2 (module docstring).
+SAT_HALF_WIDTH = math.sqrt(0.6)
 
 
 def _check_level_bias(level_bias: float) -> float:
@@ -161,25 +214,205 @@ def _lookup_kernel(flat, table, level, out):
                 out[i, j, c] = acc[c]
 
 
-def footprint_means(
-    channels: np.ndarray, r_px: np.ndarray, dtype=np.float64, level_bias: float = LEVEL_BIAS
-) -> tuple[np.ndarray, np.ndarray]:
-    """Trilinear mipmap lookup of ``channels`` (H, W, C) over disks of radius ``r_px`` (H, W).
+# --------------------------------------------------------------------------- summed-area table
 
-    The pyramid is built with ``generate_mipmaps`` and stored in ``dtype`` (the precision a
-    GPU texture would have); the interpolation is done in float64 and rounded to ``dtype``.
-    Returns ``(means (H, W, C) dtype, level (H, W) float64)``; NaN where ``r_px`` is NaN.
+
+@njit(cache=True, inline="always")
+def _two_sum(a, b):
+    """``a + b`` as the float64 ``s`` and its exact rounding error ``e`` (Knuth's TwoSum)."""
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+@njit(cache=True, inline="always")
+def _two_prod(a, b):
+    """``a * b`` as the float64 ``p`` and its exact rounding error ``e`` (Dekker's product,
+    splitting each factor into two 26-bit halves)."""
+    p = a * b
+    t = 134217729.0 * a  # 2^27 + 1
+    a_hi = t - (t - a)
+    a_lo = a - a_hi
+    t = 134217729.0 * b
+    b_hi = t - (t - b)
+    b_lo = b - b_hi
+    return p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo
+
+
+@njit(cache=True, inline="always")
+def _dd_add(a_hi, a_lo, b_hi, b_lo):
+    """Double-double sum ``(a_hi + a_lo) + (b_hi + b_lo)``, renormalised (``|lo| <= ulp/2``)."""
+    s, e = _two_sum(a_hi, b_hi)
+    e += a_lo + b_lo
+    hi = s + e
+    return hi, e - (hi - s)
+
+
+@njit(cache=True, parallel=True)
+def _sat_kernel(channels, hi, lo):
+    """Summed-area table of ``channels`` (H, W, C) into ``hi + lo`` (H + 1, W + 1, C), whose
+    entry ``[y, x]`` is the sum over ``[:y, :x]``, as double-double numbers: first the prefix
+    sums of each row (rows in parallel), then those summed down each column (columns in
+    parallel). Each entry is one fixed sequence of operations, whatever the thread count."""
+    height, width, n_ch = channels.shape
+    for i in prange(height):
+        for c in range(n_ch):
+            h, w = 0.0, 0.0
+            for j in range(width):
+                h, w = _dd_add(h, w, channels[i, j, c], 0.0)
+                hi[i + 1, j + 1, c] = h
+                lo[i + 1, j + 1, c] = w
+    for j in prange(1, width + 1):
+        for c in range(n_ch):
+            for i in range(1, height + 1):
+                h, w = _dd_add(hi[i - 1, j, c], lo[i - 1, j, c], hi[i, j, c], lo[i, j, c])
+                hi[i, j, c] = h
+                lo[i, j, c] = w
+
+
+@njit(cache=True, inline="always")
+def _axis_pieces(lo, hi, nodes, weights):
+    """Split ``[lo, hi]`` (``hi - lo > 1``, texel units) into the partial texel at ``lo``, the
+    whole texels and the partial texel at ``hi``: texel ranges ``[nodes[p], nodes[p + 1])``,
+    ``weights[p]`` the covered length of each texel of range ``p``."""
+    nodes[0] = math.floor(lo)
+    nodes[1] = nodes[0] + 1
+    nodes[3] = math.ceil(hi)
+    nodes[2] = nodes[3] - 1
+    weights[0] = nodes[1] - lo
+    weights[1] = 1.0
+    weights[2] = hi - nodes[2]
+
+
+@njit(cache=True, parallel=True)
+def _box_kernel(channels, hi, lo, half, out):
+    """Mean of ``channels`` over the square ``[j + 1/2 -+ a] x [i + 1/2 -+ a]``
+    (``a = half[i, j]``) clipped to the screen, each texel weighted by its covered area;
+    ``hi + lo`` is the double-double SAT of ``channels``. The square is cut into 3 x 3
+    rectangles of whole texels (corners and edges weighted by their covered fraction); each
+    rectangle's sum ``B`` comes from four SAT entries, and what is rounded to float64 is
+    ``B - n v`` (``n`` texels, ``v`` the pixel's own value, ``n v`` exact by TwoProd): sums of
+    deviations from the pixel, small where the footprint is nearly flat and exactly 0 where
+    it is flat."""
+    height, width, n_ch = channels.shape
+    for i in prange(height):
+        nx = np.empty(4, np.int64)
+        ny = np.empty(4, np.int64)
+        wx = np.empty(3)
+        wy = np.empty(3)
+        x_hi = np.empty((4, 3))  # SAT differences along x at the 4 y nodes (double-double)
+        x_lo = np.empty((4, 3))
+        for j in range(width):
+            a = half[i, j]
+            if not (a == a):
+                for c in range(n_ch):
+                    out[i, j, c] = np.nan
+                continue
+            if a <= 0.5:  # the square lies inside the pixel's own texel
+                for c in range(n_ch):
+                    out[i, j, c] = channels[i, j, c]
+                continue
+            x0, x1 = max(j + 0.5 - a, 0.0), min(j + 0.5 + a, float(width))
+            y0, y1 = max(i + 0.5 - a, 0.0), min(i + 0.5 + a, float(height))
+            _axis_pieces(x0, x1, nx, wx)
+            _axis_pieces(y0, y1, ny, wy)
+            area = (x1 - x0) * (y1 - y0)
+            for c in range(n_ch):
+                v = channels[i, j, c]
+                for q in range(4):
+                    for p in range(3):
+                        x_hi[q, p], x_lo[q, p] = _dd_add(
+                            hi[ny[q], nx[p + 1], c], lo[ny[q], nx[p + 1], c],
+                            -hi[ny[q], nx[p], c], -lo[ny[q], nx[p], c],
+                        )  # fmt: skip
+                deviation = 0.0
+                for q in range(3):
+                    for p in range(3):
+                        b_hi, b_lo = _dd_add(
+                            x_hi[q + 1, p], x_lo[q + 1, p], -x_hi[q, p], -x_lo[q, p]
+                        )
+                        n = float((nx[p + 1] - nx[p]) * (ny[q + 1] - ny[q]))
+                        nv_hi, nv_lo = _two_prod(n, v)
+                        d_hi, d_lo = _dd_add(b_hi, b_lo, -nv_hi, -nv_lo)
+                        deviation += wx[p] * wy[q] * (d_hi + d_lo)
+                out[i, j, c] = v + deviation / area
+
+
+def box_means(channels: np.ndarray, half_width: np.ndarray) -> np.ndarray:
+    """Exact means of ``channels`` (H, W, C) over squares centred on each pixel centre.
+
+    The square of pixel ``(i, j)`` is ``[j + 1/2 - a, j + 1/2 + a] x [i + 1/2 - a,
+    i + 1/2 + a]`` with ``a = half_width[i, j]`` (pixels, any real >= 0), clipped to the
+    screen; each texel counts with the area of it that the square covers (texel values are
+    constant over the texel, as the line sampler's nearest lookups see them). A square that
+    stays inside the pixel's own texel (``a <= 1/2``) returns the texel. Computed from
+    double-double summed-area tables (module docstring): float64, NaN where ``half_width`` is
+    NaN.
+    """
+    ch = np.ascontiguousarray(channels, dtype=np.float64)
+    a = np.ascontiguousarray(half_width, dtype=np.float64)
+    if ch.ndim != 3 or ch.shape[:2] != a.shape:
+        raise ValueError(
+            f"channels must be (H, W, C) matching half_width {a.shape}, got shape {ch.shape}"
+        )
+    if (a < 0).any() or np.isinf(a).any():
+        raise ValueError("half_width must be finite pixels >= 0 (or NaN)")
+    if not np.isfinite(ch).all():
+        raise ValueError("channels must be finite (store empty texels as coverage 0)")
+    h, w, n_ch = ch.shape
+    hi = np.zeros((h + 1, w + 1, n_ch))
+    lo = np.zeros((h + 1, w + 1, n_ch))
+    _sat_kernel(ch, hi, lo)
+    out = np.empty(ch.shape)
+    _box_kernel(ch, hi, lo, a, out)
+    return out
+
+
+# --------------------------------------------------------------------------- shared entry
+
+
+def _check_footprint(footprint: str) -> str:
+    if footprint not in FOOTPRINTS:
+        raise ValueError(f"footprint must be one of {FOOTPRINTS}, got {footprint!r}")
+    return footprint
+
+
+def footprint_means(
+    channels: np.ndarray,
+    r_px: np.ndarray,
+    dtype=np.float64,
+    level_bias: float = LEVEL_BIAS,
+    footprint: str = FOOTPRINT,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Means of ``channels`` (H, W, C) over the footprints of disks of radius ``r_px`` (H, W).
+
+    ``footprint="mip"``: trilinear lookup in the box mip pyramid, built with
+    ``generate_mipmaps`` and stored in ``dtype`` (the precision a GPU texture would have);
+    the interpolation is done in float64 and rounded to ``dtype``. Returns ``(means, level)``,
+    the fractional mip level read (float64).
+
+    ``footprint="sat"``: the exact mean over the square of half-width
+    ``SAT_HALF_WIDTH * r_px`` centred on the pixel (``box_means``) of the channels rounded to
+    ``dtype``, computed in float64 and rounded to ``dtype``. Returns ``(means, half_width)``
+    (pixels, float64).
+
+    ``means`` are (H, W, C) ``dtype``; NaN where ``r_px`` is NaN.
     """
     dt = _check_dtype(dtype)
+    _check_footprint(footprint)
     ch = np.asarray(channels)
     r_px = np.asarray(r_px, dtype=np.float64)
     if ch.ndim != 3 or ch.shape[:2] != r_px.shape:
         raise ValueError(
             f"channels must be (H, W, C) matching r_px {r_px.shape}, got shape {ch.shape}"
         )
+    bias = _check_level_bias(level_bias)
+    if footprint == "sat":
+        half = SAT_HALF_WIDTH * r_px
+        return box_means(ch.astype(dt), half).astype(dt), half
     levels = generate_mipmaps(np.ascontiguousarray(ch.astype(dt)))
     flat, table = _pack(levels)
-    level = mip_level(r_px, len(levels), _check_level_bias(level_bias))
+    level = mip_level(r_px, len(levels), bias)
     out = np.empty(ch.shape, np.float64)
     _lookup_kernel(flat.astype(np.float64), table, np.ascontiguousarray(level), out)
     return out.astype(dt), level
@@ -224,7 +457,10 @@ class FootprintStats:
     mu: np.ndarray  #: mean of g(z) over the covered texels (metres for warp="depth")
     sigma: np.ndarray  #: their standard deviation (>= 0)
     coverage: np.ndarray  #: covered fraction of the footprint, in (0, 1]
-    level: np.ndarray  #: the fractional mip level read, log2(2 r_px) clamped (float64)
+    footprint: str  #: "mip" or "sat"
+    #: footprint size (float64): the fractional mip level read (mip, log2(2 r_px) + bias,
+    #: clamped) or the half-width of the square in pixels (sat, SAT_HALF_WIDTH r_px)
+    size: np.ndarray
 
 
 def footprint_stats(
@@ -233,11 +469,13 @@ def footprint_stats(
     fov_y: float,
     *,
     warp: str = "depth",
+    footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
 ) -> FootprintStats:
     """Mean, standard deviation and coverage of ``g(view depth)`` (``warp``) under each
-    pixel's sphere footprint, from mipmaps of ``(c, c g, c g^2)`` (module docstring). NaN
+    pixel's sphere footprint, from box means of ``(c, c g, c g^2)`` (``footprint`` in
+    ``FOOTPRINTS``, module docstring; ``level_bias`` is used by ``"mip"`` only). NaN
     where empty. ``dtype`` is the storage and arithmetic precision (float32 loses ``sigma``
     to the cancellation in ``E g^2 - mu^2`` once ``sigma / |mu|`` is below about 1e-3)."""
     dt = _check_dtype(dtype)
@@ -247,7 +485,8 @@ def footprint_stats(
     # channels in dt arithmetic, so a one-texel footprint has E g^2 == mu * mu: sigma = 0
     g = np.where(covered, warp_depth(np.where(covered, d, 1.0), warp), 0.0).astype(dt)
     c = covered.astype(dt)
-    m, level = footprint_means(np.stack([c, c * g, c * g * g], axis=-1), r_px, dt, level_bias)
+    chans = np.stack([c, c * g, c * g * g], axis=-1)
+    m, size = footprint_means(chans, r_px, dt, level_bias, footprint)
     with np.errstate(divide="ignore", invalid="ignore"):
         mu = m[..., 1] / m[..., 0]
         var = m[..., 2] / m[..., 0] - mu * mu
@@ -257,7 +496,8 @@ def footprint_stats(
         mu=np.where(empty, np.nan, mu).astype(dt),
         sigma=np.where(empty, np.nan, sigma).astype(dt),
         coverage=np.where(empty, np.nan, m[..., 0]).astype(dt),
-        level=level,
+        footprint=footprint,
+        size=size,
     )
 
 
@@ -296,12 +536,14 @@ def area_sampling(
     fov_y: float,
     *,
     spread: float = SPREAD,
+    footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
 ) -> np.ndarray:
     """Area-sampled volumetric obscurance (H, W) float32 in [0, 1], NaN where empty.
 
     ``spread``: half-width of the uniform model in units of ``sigma`` (default ``SPREAD``).
+    ``footprint``: ``"sat"`` (default, summed-area square) or ``"mip"`` (mipmap lookup).
     ``level_bias``: added to the mip level ``log2(2 r_px)`` (default ``LEVEL_BIAS``).
     ``dtype``: precision of the mipmaps and of the arithmetic.
     """
@@ -311,7 +553,7 @@ def area_sampling(
     dt = _check_dtype(dtype)
     d = check_view_depth(view_depth)
     r = check_radius(radius)
-    st = footprint_stats(d, r, fov_y, level_bias=level_bias, dtype=dt)
+    st = footprint_stats(d, r, fov_y, footprint=footprint, level_bias=level_bias, dtype=dt)
     h = (dt.type(spread) * st.sigma).astype(dt)
     with np.errstate(invalid="ignore"):
         o = st.coverage * uniform_ramp_mean(d.astype(dt), dt.type(r), st.mu - h, st.mu + h)

@@ -22,10 +22,12 @@ Steps per pixel:
    map back through ``exp`` / ``1/g``, which amplifies the moment errors far away) and the
    linear one does not (float32 footprints whose Hankel matrix is numerically singular fall
    back to the exact two-point / one-point answers, which are good here).
-2. The moments ``b_j = E[u^j]``, j = 1..4, of the covered texels of the footprint: mipmaps of
-   ``(c, c u, c u^2, c u^3, c u^4)`` looked up like area sampling's
-   (``area_sampling.footprint_means``; ``c`` = coverage, empty texels are depth +inf, a
-   point mass behind every chord, hence the factor ``coverage``).
+2. The moments ``b_j = E[u^j]``, j = 1..4, of the covered texels of the footprint: box
+   means of ``(c, c u, c u^2, c u^3, c u^4)`` over the footprint, as area sampling's
+   (``area_sampling.footprint_means``: by default the exact mean over a square centred on the
+   pixel from double-double summed-area tables, ``footprint="sat"``, or a trilinear mipmap
+   lookup, ``"mip"``; ``c`` = coverage, empty texels are depth +inf, a point mass behind
+   every chord, hence the factor ``coverage``).
 3. ``msm.canonical_representation(b, u_pin, alpha)`` (biased as MSM does) gives supports
    ``u_i`` and weights ``w_i`` (summing to 1); the supports are mapped back to metres by
    the inverse warp (a Hamburger support may fall outside [0, 1]; every ramp is defined on
@@ -46,20 +48,30 @@ sphere centred on the surface point, so the issue's two candidates coincide); ``
 the footprint mean ``b1``.
 
 Measured (sushi bar 320 x 180, default radius, RMSE against
-``softrice.reference.exhaustive_obscurance``; constant 0.5: 0.102, area sampling 0.092):
+``softrice.reference.exhaustive_obscurance``; constant 0.5: 0.102; area sampling 0.038 with
+the sat footprint, 0.092 with mip)::
 
-    ramp        pin    warp         float64  float32
-    continuous  pixel  depth        0.0741   0.0734
-    slide       pixel  depth        0.0759   0.0751
-    sphere      pixel  depth        0.0740   0.0734
-    continuous  pixel  log          0.0812   0.1014
-    continuous  pixel  reciprocal   0.0808   0.1355
-    continuous  mean   depth        0.2271   0.2432
-    continuous  mean   log          0.1187   0.1651
+                                    footprint="sat"     footprint="mip"
+    ramp        pin    warp         float64  float32    float64  float32
+    continuous  pixel  depth        0.0338   0.0345     0.0745   0.0737
+    slide       pixel  depth        0.0864   0.0837     0.0764   0.0755
+    sphere      pixel  depth        0.0337   0.0343     0.0744   0.0737
+    continuous  pixel  log          0.0206   0.0736     0.0818   0.0964
+    continuous  pixel  reciprocal   0.0212   0.0921     0.0812   0.1285
+    continuous  mean   depth        0.1526   0.1738     0.2250   0.2393
+    continuous  mean   log          0.0449   0.1001     0.1160   0.1616
 
-so the defaults are ``ramp="continuous"`` (the sphere weighting is not clearly better),
-``pin="pixel"`` (pinning the mean measured 1.5 to 3 times worse) and ``warp="depth"``.
-Lesson 15 prints the full table.
+At 640 x 360 the continuous, pixel, depth row measures 0.0341 / 0.0349 (sat) and 0.0741 /
+0.0734 (mip); one run at 1280 x 720 on a shared two-core machine took 0.73 s (sat) and 0.56
+s (mip). The mip lookup bands on grazing floors and draws square halos (``area_sampling``
+docstring); the exact centred square does not, and halves the error. The defaults are
+``footprint="sat"``, ``ramp="continuous"`` (the sphere weighting is not clearly better; the
+slide's ramp loses more once the footprint is exact, its jumps at the chord ends are no
+longer hidden under the mip error), ``pin="pixel"`` (pinning the mean measured 1.5 to 4.5
+times worse) and ``warp=None``, which picks by precision: ``"log"`` for float64 (0.021
+against 0.034 for the linear depth, with the sat footprint) and ``"depth"`` for float32,
+where the log and reciprocal warps lose (their supports map back through ``exp`` / ``1/g``,
+which amplifies float32 moment errors far away). Lesson 15 prints the table.
 """
 
 from __future__ import annotations
@@ -72,6 +84,7 @@ from numpy.typing import ArrayLike
 from softrice import msm
 from softrice.obscurance._common import check_radius, check_view_depth, pixel_radius
 from softrice.obscurance.area_sampling import (
+    FOOTPRINT,
     LEVEL_BIAS,
     WARPS,
     _check_dtype,
@@ -86,7 +99,8 @@ MARGIN = 1.0 / 16.0
 #: Defaults, the measured best on the sushi bar (module docstring).
 RAMP = "continuous"
 PIN = "pixel"
-WARP = "depth"
+WARP = None  # by dtype: WARP_BY_DTYPE
+WARP_BY_DTYPE = {np.dtype(np.float32): "depth", np.dtype(np.float64): "log"}
 #: Moment bias per compute dtype (msm docstring: ~1e-6 .. 3e-6 for float32).
 ALPHA = {np.dtype(np.float32): 3e-6, np.dtype(np.float64): 1e-9}
 
@@ -124,29 +138,31 @@ def footprint_moments(
     radius: float,
     fov_y: float,
     *,
-    warp: str = WARP,
+    warp: str | None = WARP,
+    footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
 ) -> tuple[np.ndarray, np.ndarray, Warp, np.ndarray]:
-    """The footprint's moments of ``u``: ``(b (H, W, 4), coverage (H, W), warp, level)``.
+    """The footprint's moments of ``u``: ``(b (H, W, 4), coverage (H, W), warp, size)``.
 
     ``b`` are the moments of the covered texels (NaN where the pixel is empty), in ``dtype``
-    (the mipmaps' storage precision)."""
+    (the storage precision); ``size`` is the mip level or the square's half-width
+    (``area_sampling.footprint_means``)."""
     dt = _check_dtype(dtype)
     d = check_view_depth(view_depth)
     r_px = pixel_radius(d, check_radius(radius), fov_y)
-    w = Warp(d, warp)
+    w = Warp(d, WARP_BY_DTYPE[dt] if warp is None else warp)
     covered = ~np.isnan(d)
     u = np.where(covered, w.to_u(np.where(covered, d, 1.0)), 0.0).astype(dt)
     c = covered.astype(dt)
     u2 = u * u
     chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
-    m, level = footprint_means(chans, r_px, dt, level_bias)
+    m, size = footprint_means(chans, r_px, dt, level_bias, footprint)
     with np.errstate(divide="ignore", invalid="ignore"):
         b = m[..., 1:] / m[..., :1]
     b = np.where(covered[..., None], b, np.nan).astype(dt)
     coverage = np.where(covered, m[..., 0], np.nan).astype(dt)
-    return b, coverage, w, level
+    return b, coverage, w, size
 
 
 def occupancy(z: np.ndarray, d: np.ndarray, radius: float, ramp: str = "continuous"):
@@ -172,18 +188,20 @@ def mbvo_terms(
     fov_y: float,
     *,
     pin: str = PIN,
-    warp: str = WARP,
+    warp: str | None = WARP,
     alpha: float | None = None,
+    footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
 ) -> dict[str, np.ndarray]:
-    """Intermediate buffers for lessons: ``b``, ``coverage``, ``level``, supports ``z``
+    """Intermediate buffers for lessons: ``b``, ``coverage``, ``size``, supports ``z``
     (H, W, 3, metres) and weights ``w`` (H, W, 3); and the ``warp`` used."""
     _choice(pin, PINS, "pin")
     dt = _check_dtype(dtype)
+    warp = WARP_BY_DTYPE[dt] if warp is None else warp
     d = check_view_depth(view_depth)
-    b, coverage, wp, level = footprint_moments(
-        d, radius, fov_y, warp=warp, level_bias=level_bias, dtype=dt
+    b, coverage, wp, size = footprint_moments(
+        d, radius, fov_y, warp=warp, footprint=footprint, level_bias=level_bias, dtype=dt
     )
     if pin == "pixel":
         u_pin = np.where(np.isnan(d), np.nan, wp.to_u(np.where(np.isnan(d), 1.0, d)))
@@ -192,7 +210,7 @@ def mbvo_terms(
     a = ALPHA[dt] if alpha is None else float(alpha)
     u_s, w_s = msm.canonical_representation(b, u_pin.astype(dt), alpha=a, dtype=dt)
     z_s = wp.to_depth(u_s)
-    return {"b": b, "coverage": coverage, "level": level, "z": z_s, "w": w_s, "warp": wp}
+    return {"b": b, "coverage": coverage, "size": size, "z": z_s, "w": w_s, "warp": wp}
 
 
 def mbvo(
@@ -202,22 +220,28 @@ def mbvo(
     *,
     ramp: str = RAMP,
     pin: str = PIN,
-    warp: str = WARP,
+    warp: str | None = WARP,
     alpha: float | None = None,
+    footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
 ) -> np.ndarray:
     """Moment-based volumetric obscurance (H, W) float32 in [0, 1], NaN where empty.
 
-    ``ramp`` in ``RAMPS``, ``pin`` in ``PINS``, ``warp`` in ``WARPS`` (module docstring);
-    ``alpha``: moment bias (default ``ALPHA[dtype]``); ``dtype``: precision of the moment
-    mipmaps and of the canonical representation."""
+    ``ramp`` in ``RAMPS``, ``pin`` in ``PINS``, ``warp`` in ``WARPS`` or None (the better
+    one for ``dtype``: ``WARP_BY_DTYPE``; module docstring);
+    ``alpha``: moment bias (default ``ALPHA[dtype]``); ``footprint``: ``"sat"`` (default) or
+    ``"mip"`` (``area_sampling.FOOTPRINTS``); ``dtype``: precision of the stored moments and
+    of the canonical representation."""
     _choice(ramp, RAMPS, "ramp")
     r = check_radius(radius)
     if alpha is not None and not (math.isfinite(float(alpha)) and 0 <= float(alpha) <= 1):
         raise ValueError(f"alpha (moment bias) must be in [0, 1], got {alpha}")
     d = check_view_depth(view_depth)
-    t = mbvo_terms(d, r, fov_y, pin=pin, warp=warp, alpha=alpha, level_bias=level_bias, dtype=dtype)
+    t = mbvo_terms(
+        d, r, fov_y, pin=pin, warp=warp, alpha=alpha, footprint=footprint,
+        level_bias=level_bias, dtype=dtype,
+    )  # fmt: skip
     f = occupancy(t["z"], d[..., None], r, ramp)
     with np.errstate(invalid="ignore"):
         o = np.clip(t["coverage"] * (t["w"].astype(np.float64) * f).sum(axis=-1), 0.0, 1.0)
