@@ -1,0 +1,174 @@
+"""Volumetric obscurance on the sushi bar: error against the exact integral, time per frame.
+
+The camera view of the built-in sushi bar is rendered once (no shadows); its view-depth
+buffer feeds every technique with the same sphere radius (``render``'s default: 5 % of the
+median view depth). The ground truth is ``softrice.reference.exhaustive_obscurance``, the
+integral that line sampling converges to. For each technique the script reports the RMSE and
+the largest error over the covered pixels, and the median time of ``--reps`` calls after one
+untimed warm-up call (JIT caches), with its min-max spread, and the time as a ratio to the
+baseline measured in the same run (line sampling with 16 samples):
+
+* line sampling (``obscurance/line_sampling.py``) at 1 .. 1000 samples; its RMSE is averaged
+  (as a mean square) over ``--seeds`` seeds, because one seed's figure is itself random;
+* area sampling (``area_sampling.py``): the summed-area-table footprint (default) and the
+  mip pyramid of the seed, and the seed's spread (``spread=1``);
+* MBVO (``mbvo.py``): the continuous ramp (default) and the slide's literal ramp, sat and mip.
+
+It prints the table (``--markdown`` for Markdown) and writes ``--plot`` (PNG: error against
+time, log-log, the Pareto front joined).
+
+Usage::
+
+    python benchmarks/obscurance.py                   # 1280x720, 3 reps, 4 seeds (~3 min)
+    python benchmarks/obscurance.py --width 640 --height 360 --reps 1 --seeds 2
+    python benchmarks/obscurance.py --markdown --plot benchmarks/obscurance.png
+
+Timings are wall-clock and never part of the tests. Results: benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import cpu_model, format_table, load_average, ratio  # noqa: E402
+
+import softrice as sr  # noqa: E402
+from softrice.obscurance import default_radius  # noqa: E402
+from softrice.obscurance.area_sampling import area_sampling  # noqa: E402
+from softrice.obscurance.line_sampling import line_sampling  # noqa: E402
+from softrice.obscurance.mbvo import mbvo  # noqa: E402
+from softrice.reference import exhaustive_obscurance  # noqa: E402
+
+LS_SAMPLES = (1, 4, 16, 64, 256, 1000)
+BASELINE = "ls 16"
+
+
+def techniques(depth, radius, fov):
+    """(name, family, fn(seed) -> obscurance) for every measured setting."""
+    rows = [(f"ls {n}", "line sampling",
+             lambda seed, n=n: line_sampling(depth, radius, fov, samples=n, seed=seed))
+            for n in LS_SAMPLES]  # fmt: skip
+    rows += [
+        ("as sat", "area sampling", lambda seed: area_sampling(depth, radius, fov)),
+        ("as mip", "area sampling",
+         lambda seed: area_sampling(depth, radius, fov, footprint="mip")),
+        ("as sat, spread 1 (seed)", "area sampling",
+         lambda seed: area_sampling(depth, radius, fov, spread=1.0)),
+        ("mbvo sat continuous", "MBVO", lambda seed: mbvo(depth, radius, fov)),
+        ("mbvo sat slide", "MBVO", lambda seed: mbvo(depth, radius, fov, ramp="slide")),
+        ("mbvo mip continuous", "MBVO",
+         lambda seed: mbvo(depth, radius, fov, footprint="mip")),
+        ("mbvo mip slide", "MBVO",
+         lambda seed: mbvo(depth, radius, fov, ramp="slide", footprint="mip")),
+    ]  # fmt: skip
+    return rows
+
+
+def errors(o: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    e = (o.astype(np.float64) - truth)[~np.isnan(truth)]
+    return float(np.sqrt(np.mean(e**2))), float(np.max(np.abs(e)))
+
+
+def measure(depth, radius, fov, truth, reps: int, seeds: int) -> list[dict]:
+    rows = []
+    for name, family, fn in techniques(depth, radius, fov):
+        fn(0)  # warm-up: JIT caches
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn(0)
+            times.append(time.perf_counter() - t0)
+        stochastic = name.startswith("ls")
+        errs = [errors(fn(s), truth) for s in range(seeds if stochastic else 1)]
+        rmse = math.sqrt(statistics.mean(e[0] ** 2 for e in errs))
+        rows.append({"name": name, "family": family, "time": statistics.median(times),
+                     "min": min(times), "max": max(times), "rmse": rmse,
+                     "max_error": max(e[1] for e in errs)})  # fmt: skip
+    return rows
+
+
+def pareto(rows: list[dict]) -> list[dict]:
+    """Rows no other row beats in both time and RMSE, fastest first."""
+    front, best = [], math.inf
+    for r in sorted(rows, key=lambda r: (r["time"], r["rmse"])):
+        if r["rmse"] < best:
+            front.append(r)
+            best = r["rmse"]
+    return front
+
+
+def plot(rows: list[dict], path: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
+    for family, marker in (("line sampling", "o"), ("area sampling", "s"), ("MBVO", "D")):
+        sel = [r for r in rows if r["family"] == family]
+        ax.scatter([r["time"] for r in sel], [r["rmse"] for r in sel], marker=marker,
+                   label=family, zorder=3)  # fmt: skip
+        for r in sel:
+            ax.annotate(r["name"], (r["time"], r["rmse"]), fontsize=7, xytext=(4, 3),
+                        textcoords="offset points")  # fmt: skip
+    front = pareto(rows)
+    ax.plot([r["time"] for r in front], [r["rmse"] for r in front], "k--", lw=0.8,
+            label="Pareto front", zorder=2)  # fmt: skip
+    ax.set(xscale="log", yscale="log", xlabel="seconds per frame (median)",
+           ylabel="RMSE against the exact integral", title=title)  # fmt: skip
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    tmp = Path(path).with_name(f".{Path(path).name}.tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--width", type=int, default=1280)
+    p.add_argument("--height", type=int, default=720)
+    p.add_argument("--reps", type=int, default=3, help="timed calls per setting (3)")
+    p.add_argument("--seeds", type=int, default=4, help="seeds averaged for line sampling (4)")
+    p.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    p.add_argument("--plot", default=None, help="write the error-against-time plot here (PNG)")
+    args = p.parse_args(argv)
+    print(f"cpu: {cpu_model()}, numba threads: {numba.get_num_threads()}, "
+          f"load average: {load_average()}")  # fmt: skip
+    scene = sr.builtin_scene("sushi-bar")
+    frame = sr.render(scene, args.width, args.height, shadow_filter=None)
+    depth, fov = frame.gbuffer.view_depth, scene.camera.fov_y
+    radius = default_radius(depth)
+    t0 = time.perf_counter()
+    truth = exhaustive_obscurance(depth, radius, fov)
+    t_ref = time.perf_counter() - t0
+    print(f"sushi bar {args.width}x{args.height}, radius {radius:.4f} m, exact reference "
+          f"{t_ref:.1f} s (first call, includes JIT load)")  # fmt: skip
+    rows = measure(depth, radius, fov, truth, args.reps, args.seeds)
+    base = next(r["time"] for r in rows if r["name"] == BASELINE)
+    front = {r["name"] for r in pareto(rows)}
+    head = ["technique", "s/frame", "min-max", f"vs {BASELINE}", "RMSE", "max error", "Pareto"]
+    body = [[r["name"], f"{r['time']:.3f}", f"{r['min']:.3f}-{r['max']:.3f}",
+             ratio(r["time"], base), f"{r['rmse']:.4f}", f"{r['max_error']:.3f}",
+             "yes" if r["name"] in front else ""] for r in rows]  # fmt: skip
+    print(format_table(head, body, args.markdown))
+    if args.plot:
+        plot(rows, args.plot, f"obscurance, sushi bar {args.width}x{args.height}")
+        print(f"plot: {args.plot}")
+    print(f"load average at the end: {load_average()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
