@@ -100,7 +100,7 @@ def _stage_medians(stages: list[dict], times: list[float]) -> dict[str, float]:
 
 def llvmpipe_worker(args: argparse.Namespace) -> dict:
     """Time llvmpipe on one saved workload; save its depth image next to the workload."""
-    import llvmpipe
+    from softrice import llvmpipe
 
     llvmpipe.configure_environment(args.threads)
     clip, faces = common.load_workload(args.stem)

@@ -523,8 +523,16 @@ def _build(defaults: dict[str, object], preset: str) -> tuple[argparse.ArgumentP
     )
     lessons.add_argument("number", nargs="?", help="the lesson's number, e.g. 3 or 03")
     lessons.add_argument("lesson_args", nargs=argparse.REMAINDER, help="the lesson's options")
-    # --- `softrice tradeoff` (issue 7): the lead wires softrice/tradeoff.py in here -------
-    # (a sub.add_parser("tradeoff", ...) next to these, and its branch in main()).
+    from softrice import tradeoff
+
+    tradeoff.add_arguments(sub.add_parser(
+        "tradeoff",
+        help="measure every technique's time against its error; tables and plots",
+        description="Sweep the parameters of every technique (shadows, obscurance, "
+        "precision, the rasterizer), time each setting (warm-up, then repeated rounds) and "
+        "measure its error against ground truth. Writes tradeoff.md, tradeoff.json and one "
+        "error-against-time plot per family, with the Pareto front marked.",
+    ))  # fmt: skip
     return parser, render
 
 
@@ -823,7 +831,10 @@ def main(argv: list[str] | None = None) -> int:
                     progress.close()
         if args.command == "lessons":
             return _lessons(args.number, args.lesson_args)
-        # --- `softrice tradeoff` (issue 7): its branch goes here (see _build) -------------
+        if args.command == "tradeoff":
+            from softrice import tradeoff
+
+            return tradeoff.run_cli(args)
         return _scenes()
     except UsageError as e:
         print(f"softrice: error: {e}", file=sys.stderr)

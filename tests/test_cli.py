@@ -424,3 +424,12 @@ def test_lesson16_formula_is_the_renderers_and_terms_switch_off():
         assert np.all(brighter[g] >= darker[g] - 1e-7) and np.any(brighter[g] > darker[g])
     i, j = m.example_pixel(s)
     assert g[i, j]
+
+
+def test_tradeoff_is_wired_into_the_cli(capsys, tmp_path):
+    assert cli.main(["tradeoff", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--quick" in out and "--families" in out
+    assert cli.main(["tradeoff", "--families", "nonsense", "--out", str(tmp_path / "t")]) != 0
+    assert "nonsense" in capsys.readouterr().err
+    assert not (tmp_path / "t" / "tradeoff.md").exists()

@@ -11,7 +11,9 @@ separately (``upload_s``); context creation and shader compilation too (``startu
 llvmpipe's thread count is ``LP_NUM_THREADS`` (default: the number of CPUs). The environment
 must be set before the context exists, so :func:`configure_environment` runs first.
 
-Run it alone as a smoke test: ``python benchmarks/llvmpipe.py`` prints the renderer string.
+Optional: moderngl is imported only when a context is made. Run it alone as a smoke test:
+``python -m softrice.llvmpipe`` prints the renderer string. ``benchmarks/raster.py`` and
+``softrice tradeoff`` (the raster family) use it when moderngl and EGL are present.
 """
 
 from __future__ import annotations

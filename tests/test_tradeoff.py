@@ -1,0 +1,221 @@
+"""softrice.tradeoff: the sweep writes every file, every row is timed and measured, the
+references score zero against themselves, and errors grow where theory says they must."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from softrice import tradeoff
+from softrice.tradeoff import Sweep
+
+# The quick sweep at a tiny size: 2 map sizes, LS 1/16/64 samples, small spheres. LS errors
+# are the root of the mean MSE over 8 seeds of its patterns (an estimate of the expected error).
+TINY = Sweep.quick(
+    96, 54, reps=2, map_sizes=(64, 128), filter_size=128, pcf=(("poisson", 1.5),),
+    blurs=(0.0,), ls_samples=(1, 16, 64), ls_seeds=tuple(range(8)),
+    raster_subdivisions=(2, 4), raster_sizes=(64, 128), depth_ratios=(1e2, 1e4, 1e7),
+    depth_samples=20_000,
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tradeoff")
+    report = tradeoff.run("sushi-bar", out, quick=True, progress=False, sweep=TINY)
+    return out, report
+
+
+def rows_of(report, family, **match):
+    rows = [r for r in report["rows"] if r["family"] == family]
+    for key, value in match.items():
+        rows = [r for r in rows if r["parameters"].get(key, r.get(key)) == value]
+    return rows
+
+
+def one(report, family, technique):
+    (row,) = [r for r in report["rows"] if r["family"] == family and r["technique"] == technique]
+    return row
+
+
+# --- files --------------------------------------------------------------------------------
+
+
+def test_every_file_is_written(swept):
+    out, report = swept
+    assert set(report["families"]) == set(tradeoff.FAMILIES)
+    md = (out / "tradeoff.md").read_text()
+    for family in tradeoff.FAMILIES:
+        assert f"## {family}" in md
+        image = iio.imread(out / f"{family}.png")
+        assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+        assert image.std() > 0  # not a blank canvas
+    assert "## recommended settings" in md
+    data = json.loads((out / "tradeoff.json").read_text())
+    machine = data["machine"]
+    for key in ("cpu", "cores", "python", "numpy", "numba", "threads"):
+        assert machine[key], key
+    assert data["date"] and data["settings"]["width"] == 96
+    assert len(data["rows"]) == len(report["rows"])
+    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporary file
+
+
+def test_every_row_has_a_time_and_an_error(swept):
+    _, report = swept
+    for r in report["rows"]:
+        assert r.get("available", True), r["technique"]
+        t = r["time_s"]
+        assert 0 < t["min"] <= t["median"] <= t["max"], r["technique"]
+        assert r["reps"] == TINY.reps and r["threads"] >= 1
+        assert math.isfinite(r["error"]), r["technique"]
+
+
+def test_each_family_has_its_rows(swept):
+    _, report = swept
+    shadows = rows_of(report, "shadows")
+    # 3 partitions x 2 cascade counts x 2 sizes (hard) + pcf + 3 moment filters + reference
+    assert len(shadows) == 3 * 2 * 2 + 1 + 3 + 1
+    assert {r["technique"] for r in rows_of(report, "obscurance")} >= {
+        "ls 1", "ls 16", "ls 64", "as", "mbvo continuous", "mbvo slide",
+        "exhaustive (reference)",
+    }  # fmt: skip
+    depth = [r for r in rows_of(report, "precision") if r.get("group") == "depth"]
+    assert len(depth) == 3 * 4  # ratios x formats
+
+
+# --- zero against itself, and independent checks of the metrics ----------------------------
+
+
+def test_references_score_zero_against_themselves(swept):
+    _, report = swept
+    refs = [r for r in report["rows"] if r["reference"]]
+    assert {r["family"] for r in refs} == {"shadows", "obscurance", "precision"}
+    for r in refs:
+        assert all(
+            v == 0 for k, v in r["errors"].items() if k not in ("rmse_vs_exhaustive", "disagree")
+        ), r
+    assert one(report, "shadows", "ray traced (reference)")["errors"]["disagree"] == 0
+
+
+def test_shadow_errors_on_a_hand_made_case():
+    truth = np.array([[1.0, 0.0, 1.0, 0.0, np.nan]])
+    vis = np.array([[1.0, 1.0, 0.2, 0.0, 0.3]])
+    e = tradeoff.shadow_errors(vis, truth)
+    assert e["disagree"] == pytest.approx(2 / 4)  # pixels 1 and 2 differ as binary maps
+    assert e["false_shadow"] == pytest.approx(1 / 4)  # pixel 2: truly lit, shadowed
+    assert e["abs_err"] == pytest.approx((0 + 1 + 0.8 + 0) / 4)
+
+
+def test_obscurance_errors_on_a_hand_made_case():
+    truth = np.array([[0.5, 0.5, np.nan, 0.25]])
+    ao = np.array([[0.6, 0.4, np.nan, 0.25]], np.float32)
+    e = tradeoff.obscurance_errors(ao, truth)
+    assert e["rmse"] == pytest.approx(math.sqrt((0.01 + 0.01 + 0) / 3), rel=1e-6)
+    assert e["max_abs"] == pytest.approx(0.1, rel=1e-6)  # float32 0.6 and 0.4: 1e-8 off
+
+
+def test_sphere_errors_are_zero_for_the_exact_sphere():
+    exact = tradeoff.exact_sphere_depth(64)
+    depth = np.where(np.isfinite(exact), exact, 1.0)
+    e = tradeoff.sphere_errors(depth, exact)
+    assert e["depth_rms"] == 0 and e["coverage"] == 0
+
+
+# --- errors grow as parameters coarsen ------------------------------------------------------
+
+
+def test_fewer_line_samples_give_a_larger_rmse(swept):
+    _, report = swept
+    rmse = {n: one(report, "obscurance", f"ls {n}")["error"] for n in (1, 16, 64)}
+    # Monte Carlo: the expected MSE falls as 1/N, so RMSE by 4x from 1 to 16 samples and 2x
+    # from 16 to 64. Measured 0.363, 0.086, 0.043; one seed's RMSE lies within ~15 % of the
+    # mean, so the 8-seed estimate within ~6 %: margins of 25 % below theory (3x, 1.5x).
+    assert rmse[1] > 3.0 * rmse[16]
+    assert rmse[16] > 1.5 * rmse[64]
+
+
+@pytest.mark.parametrize("partition", ["sdsm", "sheared-sdsm"])
+def test_smaller_shadow_maps_give_more_disagreement(swept, partition):
+    _, report = swept
+    small = one(report, "shadows", f"{partition} 4x64² hard")
+    large = one(report, "shadows", f"{partition} 4x128² hard")
+    # SDSM fits each map to the same samples whatever its size, so halving the map doubles
+    # the texel and, where the texel is below the shadows' features, the band of misplaced
+    # edge pixels (theory: 2x; measured 1.6x on this tiny view, where a few features are
+    # smaller than a texel). 1.3x still fails if the sizes were swapped or ignored.
+    assert small["errors"]["disagree"] > 1.3 * large["errors"]["disagree"]
+    # texels per pixel scale exactly with the square of the usable map width: pad_box keeps
+    # 3 texels on each side, so texel = box / (size - 6) (float32 rounding: 1e-6)
+    ratio = large["errors"]["texels_per_px"] / small["errors"]["texels_per_px"]
+    assert ratio == pytest.approx(((128 - 6) / (64 - 6)) ** 2, rel=1e-4)
+
+
+def test_finer_spheres_are_closer_to_the_sphere(swept):
+    _, report = swept
+    for size in (64, 128):
+        coarse, fine = (
+            one(report, "raster", f"softrice {20 * 4**s:,} tris {size}²") for s in (2, 4)
+        )
+        # a flat triangle's sagitta scales with its edge squared: 2 subdivisions halve the
+        # edge twice, so 16x less depth error in theory (measured 12x: pixel sampling)
+        assert coarse["errors"]["depth_rms"] > 4 * fine["errors"]["depth_rms"]
+
+
+def test_reversed_z_float_never_z_fights_and_standard_does_far_away(swept):
+    _, report = swept
+    for r in (r for r in rows_of(report, "precision") if r.get("group") == "depth"):
+        if r["format"] == "float32-reversed":
+            assert r["errors"]["zfight"] == 0  # resolution <= 2^-23 d < gap 1e-4 d
+        if r["format"] == "float32" and r["parameters"]["near_far_ratio"] == 1e7:
+            assert r["errors"]["zfight"] > 0.3  # beyond ~1700 near, 2^-24 d/n > 1e-4
+
+
+# --- Pareto front and recommendations -------------------------------------------------------
+
+
+def test_pareto_front():
+    points = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (4.0, 1.0), (0.5, math.nan)]
+    # (3, 4) is beaten by (2, 3); equal points do not beat each other; NaN is never on it
+    assert tradeoff.pareto(points) == [True, True, False, True, True, False]
+
+
+def _row(name, t, e, reference=False):
+    return {"family": "shadows", "technique": name, "time_s": {"median": t}, "error": e,
+            "error_name": "disagree", "reference": reference, "render": {"name": name}}  # fmt: skip
+
+
+def test_recommend_fast_balanced_accurate():
+    rows = [
+        _row("a", 1.0, 0.20), _row("b", 2.0, 0.05), _row("c", 3.0, 0.012),
+        _row("d", 10.0, 0.010), _row("e", 30.0, 0.009), _row("slow-bad", 40.0, 0.5),
+        _row("ref", 0.5, 0.0, reference=True),
+    ]  # fmt: skip
+    chosen = tradeoff.recommend(rows, "shadows", budget=0.06)
+    assert chosen["accurate"]["technique"] == "e"  # the lowest error; the reference excluded
+    assert chosen["fast"]["technique"] == "b"  # the quickest within the budget
+    # the knee in log-log: c buys almost all of the accuracy at a tenth of e's time
+    assert chosen["balanced"]["technique"] == "c"
+
+
+# --- command line ---------------------------------------------------------------------------
+
+
+def test_command_line_runs_one_family(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    tradeoff.add_arguments(parser)
+    args = parser.parse_args(
+        ["--quick", "--size", "96x54", "--families", "precision", "--reps", "1",
+         "--out", str(tmp_path)]
+    )  # fmt: skip
+    assert tradeoff.run_cli(args) == 0
+    assert (tmp_path / "tradeoff.md").exists() and (tmp_path / "precision.png").exists()
+    assert "tradeoff.md" in capsys.readouterr().out
+    bad = parser.parse_args(["--families", "nope", "--out", str(tmp_path / "x")])
+    assert tradeoff.run_cli(bad) == 1  # a clear one-line error, no traceback
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--size", "big"])
