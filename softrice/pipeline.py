@@ -196,17 +196,20 @@ def _check_shadow_options(cascades: int, shadow_size: int) -> None:
 #: of ``softrice tradeoff`` (see README, "Recommended settings"). "balanced" is the look of
 #: ``softrice render`` without options: SDSM + MSM + MBVO.
 PRESETS: dict[str, dict[str, object]] = {
+    # the fastest settings within 3 % shadow disagreement and obscurance RMSE 0.05
     "fast": {
-        "partition": "sdsm", "cascades": 2, "shadow_size": 512, "shadow_filter": "hard",
-        "obscurance": "as",
+        "partition": "sdsm", "cascades": 2, "shadow_size": 1024, "shadow_filter": "hard",
+        "obscurance": "ls", "obscurance_samples": 64,
     },
+    # the seed's techniques: moment shadow maps (filtered, anti-aliased edges) and MBVO
     "balanced": {
         "partition": "sdsm", "cascades": 4, "shadow_size": 1024, "shadow_filter": "msm",
-        "obscurance": "mbvo",
+        "shadow_blur": 1.0, "obscurance": "mbvo",
     },
+    # the lowest errors of the sweep
     "accurate": {
-        "partition": "sdsm", "cascades": 4, "shadow_size": 2048, "shadow_filter": "msm",
-        "shadow_msaa": 4, "obscurance": "ls", "obscurance_samples": 256,
+        "partition": "sdsm", "cascades": 4, "shadow_size": 4096, "shadow_filter": "hard",
+        "obscurance": "ls", "obscurance_samples": 1000,
     },
 }  # fmt: skip
 
