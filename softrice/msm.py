@@ -225,30 +225,23 @@ def _quadratic(b1, b2, zf, d22, inv_d22, l32, d33d22, one):
     return c0, c2, q
 
 
-@njit(cache=True)
-def _ham_scalar(b1, b2, b3, b4, zf, one, eps, tiny):
-    """Hamburger shadow intensity of biased moments b1..b4 at zf; all scalars one dtype."""
+@njit(cache=True, inline="always")
+def _two_points(b1, d22, l32, one):
+    """The two-point distribution of a singular d33: nodes z_lo <= z_hi (the roots of
+    z^2 - l32 z + (l32 b1 - b2)) and the weight w_hi of the upper node."""
     zero = one - one
-    two = one + one
-    half = one / two
-    d22, tol22, l32d22, var2, d33d22, tol33 = _pivots(b1, b2, b3, b4, one, eps, tiny)
-    if d22 <= tol22:  # a single point at b1
-        return one if zf > b1 + np.sqrt(tol22) else zero
-    inv_d22 = one / d22
-    l32 = l32d22 * inv_d22
-    if d33d22 <= tol33:  # two points: roots of z^2 - l32 z + (l32 b1 - b2)
-        m = half * l32
-        r = np.sqrt((m - b1) * (m - b1) + d22)
-        z_lo = m - r
-        z_hi = m + r
-        w_hi = min(max((b1 - z_lo) / (z_hi - z_lo), zero), one)
-        s = zero
-        if z_lo < zf:
-            s += one - w_hi
-        if z_hi < zf:
-            s += w_hi
-        return s
-    # LDL^T solve of B c = (1, zf, zf^2), roots of c0 + c1 z + c2 z^2
+    m = (one / (one + one)) * l32
+    r = np.sqrt((m - b1) * (m - b1) + d22)
+    z_lo = m - r
+    z_hi = m + r
+    return z_lo, z_hi, min(max((b1 - z_lo) / (z_hi - z_lo), zero), one)
+
+
+@njit(cache=True, inline="always")
+def _roots(b1, b2, zf, d22, inv_d22, l32, d33d22, one, eps):
+    """The other two supports z1 <= z2 of the canonical representation through zf (roots of
+    c0 + c1 z + c2 z^2), clamped to |z| <= 1/eps."""
+    zero = one - one
     c0, c2, q = _quadratic(b1, b2, zf, d22, inv_d22, l32, d33d22, one)
     big = one / eps
     if q == zero:
@@ -259,8 +252,28 @@ def _ham_scalar(b1, b2, b3, b4, zf, one, eps, tiny):
         rb = c0 / q
     ra = min(max(ra, -big), big)
     rb = min(max(rb, -big), big)
-    z1 = min(ra, rb)
-    z2 = max(ra, rb)
+    return min(ra, rb), max(ra, rb)
+
+
+@njit(cache=True)
+def _ham_scalar(b1, b2, b3, b4, zf, one, eps, tiny):
+    """Hamburger shadow intensity of biased moments b1..b4 at zf; all scalars one dtype."""
+    zero = one - one
+    d22, tol22, l32d22, var2, d33d22, tol33 = _pivots(b1, b2, b3, b4, one, eps, tiny)
+    if d22 <= tol22:  # a single point at b1
+        return one if zf > b1 + np.sqrt(tol22) else zero
+    inv_d22 = one / d22
+    l32 = l32d22 * inv_d22
+    if d33d22 <= tol33:  # two points: roots of z^2 - l32 z + (l32 b1 - b2)
+        z_lo, z_hi, w_hi = _two_points(b1, d22, l32, one)
+        s = zero
+        if z_lo < zf:
+            s += one - w_hi
+        if z_hi < zf:
+            s += w_hi
+        return s
+    # LDL^T solve of B c = (1, zf, zf^2), roots of c0 + c1 z + c2 z^2
+    z1, z2 = _roots(b1, b2, zf, d22, inv_d22, l32, d33d22, one, eps)
     z0 = zf
     if z2 < z0:
         s = one + (z1 * z2 - b1 * (z1 + z2) + b2) / ((z2 - z0) * (z0 - z1))
@@ -347,7 +360,6 @@ def _canonical_scalar(b1, b2, b3, b4, zp, one, eps, tiny, out_z, out_w):
     ``out_z = (zp, z1, z2)`` (z1 <= z2) and weights ``out_w``; singular cases as in
     :func:`_ham_scalar` (a point: weight 1 on b1; two points: the two nodes)."""
     zero = one - one
-    half = one / (one + one)
     out_z[0] = zp
     out_w[0] = zero
     d22, tol22, l32d22, var2, d33d22, tol33 = _pivots(b1, b2, b3, b4, one, eps, tiny)
@@ -360,28 +372,13 @@ def _canonical_scalar(b1, b2, b3, b4, zp, one, eps, tiny, out_z, out_w):
     inv_d22 = one / d22
     l32 = l32d22 * inv_d22
     if d33d22 <= tol33:  # two points: roots of z^2 - l32 z + (l32 b1 - b2)
-        m = half * l32
-        r = np.sqrt((m - b1) * (m - b1) + d22)
-        z_lo = m - r
-        z_hi = m + r
-        w_hi = min(max((b1 - z_lo) / (z_hi - z_lo), zero), one)
+        z_lo, z_hi, w_hi = _two_points(b1, d22, l32, one)
         out_z[1] = z_lo
         out_z[2] = z_hi
         out_w[1] = one - w_hi
         out_w[2] = w_hi
         return
-    c0, c2, q = _quadratic(b1, b2, zp, d22, inv_d22, l32, d33d22, one)
-    big = one / eps
-    if q == zero:
-        ra = zero
-        rb = zero
-    else:
-        ra = q / c2 if c2 != zero else big
-        rb = c0 / q
-    ra = min(max(ra, -big), big)
-    rb = min(max(rb, -big), big)
-    z1 = min(ra, rb)
-    z2 = max(ra, rb)
+    z1, z2 = _roots(b1, b2, zp, d22, inv_d22, l32, d33d22, one, eps)
     # Lagrange weights w_k = E[prod_{m != k} (z - z_m)] / prod_{m != k} (z_k - z_m)
     w0 = (z1 * z2 - b1 * (z1 + z2) + b2) / ((zp - z1) * (zp - z2))
     w1 = (zp * z2 - b1 * (zp + z2) + b2) / ((z1 - zp) * (z1 - z2))
