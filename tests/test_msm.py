@@ -55,14 +55,21 @@ def ref_hausdorff(b, z_f):
         (np.sign(r[:-1]) != np.sign(r[1:])) & (np.abs(r[:-1]) < 1) & (np.abs(r[1:]) < 1)
     )[0]
     sign = [i for i in sign if not (grid[i] < z_f < grid[i + 1])]
-    assert len(sign) == 1, "expected one free node"
-    lo, hi = grid[sign[0]], grid[sign[0] + 1]
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if np.sign(residual(mid)) == np.sign(residual(lo)):
-            lo = mid
-        else:
-            hi = mid
+    # A free node on (or next to) a support point of the distribution is a double root: the
+    # residual touches zero there and rounding makes two adjacent sign changes of one node.
+    assert sign and sign[-1] - sign[0] == len(sign) - 1, "expected one free node"
+    lo, hi = grid[sign[0]], grid[sign[-1] + 1]
+    if len(sign) % 2 == 1:  # a simple root: bisect
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if np.sign(residual(mid)) == np.sign(residual(lo)):
+                lo = mid
+            else:
+                hi = mid
+    else:  # a double root: minimise |residual| (ternary search)
+        for _ in range(100):
+            a, b_ = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+            lo, hi = (lo, b_) if abs(residual(a)) < abs(residual(b_)) else (a, hi)
     nodes, w = weights(0.5 * (lo + hi))
     return float(w[nodes < z_f].sum()), (nodes, w)
 

@@ -1,0 +1,17 @@
+"""Test-suite settings.
+
+Hypothesis draws its examples from a fixed seed by default ("repeatable"), so a CI run and a
+developer's run test the same cases and a failure reproduces. To search for new
+counterexamples, run ``HYPOTHESIS_PROFILE=explore python -m pytest``: random examples, more
+of them, with the example database kept between runs.
+"""
+
+from __future__ import annotations
+
+import os
+
+from hypothesis import settings
+
+settings.register_profile("repeatable", derandomize=True, database=None)
+settings.register_profile("explore", max_examples=500)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
