@@ -125,6 +125,7 @@ def _show(value: object) -> str:
 def _add_render_options(p: argparse.ArgumentParser, d: dict[str, object], preset: str) -> set:
     """Every option of ``render``; ``d`` holds the defaults shown in the help. Returns the
     destinations (namespace names) of the options added."""
+    from softrice.pipeline import OBSCURANCE_RAMPS
 
     def arg(*flags: str, dest: str, text: str, shown: str | None = None, **kw) -> None:
         default = shown if shown is not None else _show(d[dest])
@@ -416,10 +417,10 @@ def _add_render_options(p: argparse.ArgumentParser, d: dict[str, object], preset
     arg(
         "--obscurance-ramp",
         dest="obscurance_ramp",
-        choices=("continuous", "slide"),
+        choices=OBSCURANCE_RAMPS,
         default=d["obscurance_ramp"],
-        text="mbvo only: the occupancy ramp, continuous or the seed slide's literal one "
-        "(shows its artefact)",
+        text="mbvo only: the occupancy ramp: continuous, sphere (the volume fraction of the "
+        "sphere behind a depth) or the seed slide's literal one (shows its artefact)",
     )
     return {a.dest for a in p._actions}
 

@@ -198,7 +198,7 @@ def _check_shadow_options(cascades: int, shadow_size: int) -> None:
 PRESETS: dict[str, dict[str, object]] = {
     # the fastest settings within 3 % shadow disagreement and obscurance RMSE 0.05
     "fast": {
-        "partition": "sdsm", "cascades": 2, "shadow_size": 1024, "shadow_filter": "hard",
+        "partition": "sheared-sdsm", "cascades": 2, "shadow_size": 1024, "shadow_filter": "hard",
         "obscurance": "ls", "obscurance_samples": 64,
     },
     # the seed's techniques: moment shadow maps (filtered, anti-aliased edges) and MBVO
