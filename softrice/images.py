@@ -130,6 +130,9 @@ def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
 # PNG output
 
 
+PNG_COMPRESS_LEVEL = 3
+
+
 def _encode_float(a: np.ndarray) -> np.ndarray:
     """[0, 1] floats -> uint8, round half up: floor(clip(x, 0, 1) * 255 + 0.5); NaN -> 0."""
     x = np.fmax(a.astype(np.float64), 0.0)  # fmax turns NaN into 0
@@ -153,7 +156,7 @@ def _png16_bytes(data: np.ndarray) -> bytes:
     return (
         b"\x89PNG\r\n\x1a\n"
         + _png_chunk(b"IHDR", header)
-        + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), 6))
+        + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), PNG_COMPRESS_LEVEL))
         + _png_chunk(b"IEND", b"")
     )
 
@@ -218,7 +221,9 @@ def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = F
         if data.dtype == np.uint16 and data.ndim == 3:
             _write_png16(str(tmp), data)
         else:
-            iio.imwrite(str(tmp), data, extension=".png")
+            # zlib level 3: ~2x faster than the default for ~12 % larger files (measured on
+            # the sushi bar's views); the bytes are still the same for the same image
+            iio.imwrite(str(tmp), data, extension=".png", compress_level=PNG_COMPRESS_LEVEL)
         fd = os.open(tmp, os.O_RDONLY)
         try:
             os.fsync(fd)

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -105,12 +107,15 @@ class Frame:
         """
         out = prepare_output_dir(out_dir)
         views = self.views()
-        paths = [images.write_png(out / f"{name}.png", view) for name, view in views.items()]
         # tiles of at most 640 pixels across keep the sheet quick to write and to open
         step = max(1, -(-self.gbuffer.shape[1] // 640))
         tiles = [v[::step, ::step] for v in views.values()]
-        sheet = images.contact_sheet(tiles, list(views), columns=4)
-        paths.append(images.write_png(out / "contact_sheet.png", sheet))
+        files = {f"{name}.png": view for name, view in views.items()}
+        files["contact_sheet.png"] = images.contact_sheet(tiles, list(views), columns=4)
+        # PNG compression (zlib) releases the GIL: one thread per core writes the files
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            paths = list(pool.map(lambda item: images.write_png(out / item[0], item[1]),
+                                  files.items()))  # fmt: skip
         paths.append(_write_json(out / "frame.json", self.summary()))
         return paths
 
