@@ -700,7 +700,10 @@ def check_output(out: str | Path) -> None:
 
 def save(frame, out: str | Path) -> list[Path]:
     """``frame.save`` into a staging folder inside ``out``, then the files moved into ``out``:
-    a failure leaves ``out`` as it was (folders this call created are removed again)."""
+    a failure leaves ``out`` as it was (folders this call created are removed again); files
+    of an earlier frame that this one does not write are removed after the move."""
+    from softrice.pipeline import remove_stale_frame_files
+
     out = Path(out)
     missing = _missing_folders(out)
     try:
@@ -712,6 +715,7 @@ def save(frame, out: str | Path) -> list[Path]:
             for path in written:
                 final.append(out / path.name)
                 os.replace(path, final[-1])
+            remove_stale_frame_files(out, {p.name for p in final})
         finally:
             shutil.rmtree(staging, ignore_errors=True)
     except BaseException:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -103,7 +104,9 @@ class Frame:
         """Write every view as PNG, a labelled contact sheet and ``frame.json``.
 
         Each file is written atomically (a temporary file, then a rename), so a failure
-        never leaves a half-written file. Returns the paths written.
+        never leaves a half-written file. Files an earlier frame wrote into the same folder
+        that this one does not (e.g. ``shadow_map_3.png`` after a render with fewer
+        cascades) are removed; other files are left alone. Returns the paths written.
         """
         out = prepare_output_dir(out_dir)
         views = self.views()
@@ -117,6 +120,7 @@ class Frame:
             paths = list(pool.map(lambda item: images.write_png(out / item[0], item[1]),
                                   files.items()))  # fmt: skip
         paths.append(_write_json(out / "frame.json", self.summary()))
+        remove_stale_frame_files(out, {p.name for p in paths})
         return paths
 
     def summary(self) -> dict[str, object]:
@@ -151,6 +155,22 @@ def _log(view_depth: np.ndarray) -> np.ndarray:
     # Depth ranges of 0.05 m to 200 m read better on a log scale.
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.log(view_depth)
+
+
+#: The names of the files ``Frame.save`` writes (views, contact sheet, summary).
+FRAME_FILE = re.compile(
+    r"(image|depth|view_depth|normal|albedo|triangle|mesh|visibility|obscurance|cascade"
+    r"|texel_density|shadow_map_\d+|contact_sheet)\.png|frame\.json"
+)
+
+
+def remove_stale_frame_files(out: Path, written: set[str]) -> list[Path]:
+    """Delete the files of an earlier frame in ``out`` that are not in ``written``."""
+    stale = [p for p in out.iterdir()
+             if p.is_file() and FRAME_FILE.fullmatch(p.name) and p.name not in written]  # fmt: skip
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 def prepare_output_dir(out_dir: str | Path) -> Path:

@@ -95,6 +95,7 @@ from numpy.typing import ArrayLike
 from softrice.obscurance._common import check_radius, check_view_depth, pixel_radius
 
 BACKENDS = ("embree", "triangle")
+MAX_DISK_STEPS = 1e7  # exhaustive_obscurance: the largest disk radius in grid steps
 OFFSET_RELATIVE = 2e-6
 OFFSET_ULPS = 8.0
 TRIANGLE_MIN_OFFSET = 1e-5
@@ -545,7 +546,11 @@ def _exhaustive_pixel(depth, i, j, d, r_px, big_r, k, v_row):
     half_r = 0.5 / big_r
     num = 0.0
     den = 0.0
-    for b in range(int(math.ceil(r_px * k)) + 1):
+    # Beyond these offsets (in grid steps) every row, and every column, is off the screen:
+    # a disk much larger than the screen costs the screen's points, not the disk's.
+    b_screen = max(i * k + centre, (height - i) * k) + 1
+    a_screen = max(j * k + centre, (width - j) * k) + 1
+    for b in range(min(int(math.ceil(r_px * k)), b_screen) + 1):
         rem = rk2 - float(b * b)
         if rem <= 0.0:
             break
@@ -554,7 +559,7 @@ def _exhaustive_pixel(depth, i, j, d, r_px, big_r, k, v_row):
             a_max -= 1
         while float((a_max + 1) * (a_max + 1)) < rem:
             a_max += 1
-        for a in range(a_max + 1):
+        for a in range(min(a_max, a_screen) + 1):
             v_row[a] = math.sqrt(max(1.0 - float(a * a + b * b) / rk2, 0.0))
         for grid_row in range(-b, b + 1, max(2 * b, 1)):  # b and -b (once if b = 0)
             row = i + (grid_row + centre) // k
@@ -619,14 +624,20 @@ def exhaustive_obscurance(
             f"steps_per_radius must be a number in [1, 4096] (grid steps per disk radius), "
             f"got {steps_per_radius!r}"
         )
-    r_px = pixel_radius(depth, big_r, fov_y)
+    # Disks wider than MAX_DISK_STEPS grid steps are evaluated at that size: the integer grid
+    # arithmetic stays exact (squares < 2^53), and v = sqrt(1 - rho^2 / r^2) of on-screen
+    # points then differs from 1 by < (screen / r)^2, below float64 rounding on any screen.
+    r_px = np.minimum(pixel_radius(depth, big_r, fov_y), MAX_DISK_STEPS)
     covered = ~np.isnan(r_px)
     if k == 0:
         k_px = np.ceil(steps / np.where(covered, r_px, 1.0)).astype(np.int64)
         k_px += 1 - k_px % 2  # odd: no grid point on a texel edge
     else:
         k_px = np.full(depth.shape, k, np.int64)
+    r_px = np.minimum(r_px, MAX_DISK_STEPS / k_px)
     row_size = int(np.ceil(np.max(r_px * k_px, where=covered, initial=0.0))) + 2
+    k_max = int(np.max(k_px, where=covered, initial=1))
+    row_size = min(row_size, (max(depth.shape) + 2) * k_max + 2)  # on-screen points only
     out = np.empty(depth.shape, np.float64)
     _exhaustive_kernel(depth, np.nan_to_num(r_px, nan=1.0), k_px, big_r, row_size, out)
     return out

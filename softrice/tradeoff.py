@@ -373,8 +373,9 @@ def shadows_family(view: View, sweep: Sweep, progress) -> list[dict]:
             totals = [sum(call[j].values()) for call in per_task[i]]
             add_times(rows[index], totals, stages)
             index += 1
+    again = _truth(view)  # a second, separate ray cast
     ref = make_row("shadows", "ray traced (reference)", {"backend": reference.backend()},
-                   shadow_errors(view.truth, view.truth), reference=True)  # fmt: skip
+                   shadow_errors(again, view.truth), reference=True)  # fmt: skip
     add_times(ref, [call[0]["trace"] for call in per_task[-1]])
     rows.append(ref)
     return rows
@@ -442,16 +443,16 @@ def obscurance_techniques(sweep: Sweep, modules: dict) -> list[tuple[str, dict, 
     return out
 
 
-def _over_seeds(fn, d, radius, fov, truth, seeds, seed0: dict) -> dict[str, float]:
+def _over_seeds(fn, d, radius, fov, truth, seeds) -> dict[str, float]:
     """LS errors over several seeds of its sample patterns: the root of the mean MSE
     estimates the expected error, which falls as 1/sqrt(N); one seed is one draw of the
-    patterns' radii (which per-pixel rotation does not average out), a few percent off."""
-    runs = [seed0] + [obscurance_errors(fn(d, radius, fov, seed=s), truth) for s in seeds[1:]]
+    patterns, a few percent off."""
+    runs = [obscurance_errors(fn(d, radius, fov, seed=s), truth) for s in seeds]
     return {
         "rmse": float(np.sqrt(np.mean([e["rmse"] ** 2 for e in runs]))),
         "max_abs": max(e["max_abs"] for e in runs),
         "mean_abs": float(np.mean([e["mean_abs"] for e in runs])),
-        "rmse_seed0": seed0["rmse"],
+        "rmse_first_seed": runs[0]["rmse"],
     }
 
 
@@ -484,10 +485,11 @@ def obscurance_family(view: View, sweep: Sweep, progress, notes: list[str]) -> l
     total = len(techniques) + sweep.reps
     rows = []
     for k, (label, params, kwargs, fn) in enumerate(techniques):
-        errors = obscurance_errors(fn(d, radius, fov), truth)
         if "samples" in params:
-            errors = _over_seeds(fn, d, radius, fov, truth, sweep.ls_seeds, errors)
+            errors = _over_seeds(fn, d, radius, fov, truth, sweep.ls_seeds)
             params = {**params, "seeds": list(sweep.ls_seeds)}
+        else:
+            errors = obscurance_errors(fn(d, radius, fov), truth)
         params = {**params, "radius_m": radius}
         rows.append(make_row("obscurance", label, params, errors,
                              render={**kwargs, "obscurance_radius": None}))  # fmt: skip
@@ -501,8 +503,9 @@ def obscurance_family(view: View, sweep: Sweep, progress, notes: list[str]) -> l
         progress("obscurance", len(techniques) + rep + 1, total, f"round {rep + 1}")
     for row, calls in zip(rows, per_task, strict=False):
         add_times(row, [c["t"] for c in calls])
+    again = reference.exhaustive_obscurance(d, radius, fov)  # a second, separate computation
     ref = make_row("obscurance", "exhaustive (reference)", {"radius_m": radius},
-                   obscurance_errors(truth.astype(np.float64), truth), reference=True)  # fmt: skip
+                   obscurance_errors(again, truth), reference=True)  # fmt: skip
     add_times(ref, [c["t"] for c in per_task[-1]])
     return rows + [ref]
 
@@ -591,24 +594,26 @@ def dtype_precision(view: View) -> tuple[list[dict], list[Callable], list[str]]:
     d, radius, fov = _obscurance_inputs(view, modules)
     exact = _exhaustive(view, modules)
     rows, tasks, notes = [], [], []
-    techniques = {"mbvo": ("mbvo", "mbvo"), "as": ("area_sampling", "area_sampling")}
-    for short, (module, fn_name) in techniques.items():
+    f64, f32 = {"dtype": np.float64}, {"dtype": np.float32}
+    variants = {  # name -> keyword arguments; the first is the reference
+        "mbvo": {"float64": f64, "float32": f32, "16-bit float64": {**f64, "storage": "msm16"},
+                 "16-bit float32": {**f32, "storage": "msm16"}},
+        "as": {"float64": f64, "float32": f32},
+    }  # fmt: skip
+    functions = {"mbvo": ("mbvo", "mbvo"), "as": ("area_sampling", "area_sampling")}
+    for short, (module, fn_name) in functions.items():
         if module not in modules:
             continue
         fn = getattr(modules[module], fn_name)
         base = fn(d, radius, fov, dtype=np.float64)
-        for dt in (np.float64, np.float32, np.float16):
-            try:
-                ao = fn(d, radius, fov, dtype=dt)
-            except ValueError as e:
-                notes.append(f"precision: {short} dtype={np.dtype(dt).name}: {e}")
-                continue
+        for k, (name, kwargs) in enumerate(variants[short].items()):
+            ao = fn(d, radius, fov, **kwargs)
             errors = obscurance_errors(ao, base.astype(np.float64))
             errors["rmse_vs_exhaustive"] = obscurance_errors(ao, exact)["rmse"]
-            name = np.dtype(dt).name
-            rows.append(make_row("precision", f"{short} {name}", {"dtype": name}, errors,
-                                 group=short, reference=dt is np.float64))  # fmt: skip
-            tasks.append(lambda fn=fn, dt=dt: fn(d, radius, fov, dtype=dt))
+            params = {k2: (np.dtype(v).name if k2 == "dtype" else v) for k2, v in kwargs.items()}
+            rows.append(make_row("precision", f"{short} {name}", params, errors,
+                                 group=short, reference=k == 0))  # fmt: skip
+            tasks.append(lambda fn=fn, kwargs=kwargs: fn(d, radius, fov, **kwargs))
     return rows, tasks, notes
 
 

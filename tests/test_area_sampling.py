@@ -416,8 +416,11 @@ def test_float32_and_float64_agree_on_a_tilted_plane(footprint):
     # sigma / mu >= ~1e-2 here: float32's E z^2 - mu^2 keeps ~3 digits of the variance,
     # so O (slope <= 1/sigma in mu) agrees to ~1e-3; 5e-3 leaves room, 0.05 would be a bug
     assert np.abs(o64 - o32).max() < 5e-3
-    # and a linear depth ramp is a symmetric footprint around d: O = 0.5 to first order
-    np.testing.assert_allclose(o64[10:-10, 10:-10], 0.5, atol=0.02)
+    # and a linear depth ramp is a symmetric footprint around d: O = 0.5. The sat box is
+    # centred on the pixel, so mu = d and the ramp is symmetric up to rounding; the mip
+    # texels are not centred on the pixel (mu - d up to half a coarse texel of slope)
+    atol = 1e-6 if footprint == "sat" else 0.02
+    np.testing.assert_allclose(o64[10:-10, 10:-10], 0.5, atol=atol)
 
 
 @pytest.mark.parametrize(

@@ -433,3 +433,16 @@ def test_tradeoff_is_wired_into_the_cli(capsys, tmp_path):
     assert cli.main(["tradeoff", "--families", "nonsense", "--out", str(tmp_path / "t")]) != 0
     assert "nonsense" in capsys.readouterr().err
     assert not (tmp_path / "t" / "tradeoff.md").exists()
+
+
+def test_a_second_render_into_the_same_folder_leaves_no_stale_files(tmp_path):
+    out = tmp_path / "out"
+    (out).mkdir()
+    (out / "notes.txt").write_text("mine")  # not a frame file: kept
+    common = ["render", "box-on-plane", "--out", str(out), "--quiet", "--shadow-size", "64"]
+    assert cli.main([*common, "--width", "24", "--height", "16", "--cascades", "4"]) == 0
+    assert (out / "shadow_map_3.png").exists()
+    assert cli.main([*common, "--width", "24", "--height", "16", "--cascades", "1"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert "shadow_map_0.png" in names and "shadow_map_3.png" not in names
+    assert "notes.txt" in names

@@ -14,6 +14,9 @@ import numpy as np
 import pytest
 
 import softrice as sr
+from softrice.obscurance.area_sampling import area_sampling
+from softrice.obscurance.line_sampling import line_sampling
+from softrice.obscurance.mbvo import mbvo
 from softrice.pipeline import OBSCURANCES, PARTITIONS, PRESETS, SHADOW_FILTERS
 from softrice.reference import dilate, ray_traced_visibility
 
@@ -69,6 +72,14 @@ def test_every_combination_renders_a_consistent_frame(partition, shadow_filter, 
     else:
         # a flat open ground is half occupied: most ground pixels are near 0.5
         assert 0.3 < np.median(frame.obscurance[mask]) < 0.7
+        # and the buffer is the chosen technique's, with the radius the frame records
+        args = (frame.gbuffer.view_depth, frame.settings["obscurance_radius"], SCENE.camera.fov_y)
+        direct = {
+            "ls": lambda: line_sampling(*args, samples=8, seed=0),
+            "as": lambda: area_sampling(*args),
+            "mbvo": lambda: mbvo(*args),
+        }[obscurance]()
+        np.testing.assert_array_equal(frame.obscurance, direct)
     # The image agrees with the buffers: colour = albedo * (ambient (1 - O) + sun N.L V).
     g = frame.gbuffer
     n_dot_l = np.clip(np.nan_to_num(g.normal) @ SCENE.light.to_light, 0, None)

@@ -219,7 +219,10 @@ def test_float32_and_float64_agree_on_a_tilted_plane(footprint):
     o32 = M.mbvo(z, 0.2, FOV, footprint=footprint, dtype=np.float32)
     # a linear ramp is symmetric about d to first order: 0.5 (the footprint's depth range,
     # 10x the chord, makes f a step at d; perspective is absent from a synthetic ramp)
-    np.testing.assert_allclose(o64[10:-10, 10:-10], 0.5, atol=0.02)
+    # The sat box is centred on the pixel (a symmetric footprint: exact up to rounding);
+    # mip texels are not (their footprint is off-centre by up to half a coarse texel)
+    atol = 1e-6 if footprint == "sat" else 0.02
+    np.testing.assert_allclose(o64[10:-10, 10:-10], 0.5, atol=atol)
     # float32 moments of u with sigma_u ~ 1e-2 keep ~3 digits of d33: within 0.02
     assert np.abs(o64 - o32)[10:-10, 10:-10].max() < 0.02
 
@@ -328,3 +331,18 @@ def test_sat_is_the_same_for_any_thread_count():
     finally:
         numba.set_num_threads(n)
     np.testing.assert_array_equal(M.mbvo(z, 0.3, FOV, footprint="sat"), one)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_16_bit_storage_keeps_a_flat_plane_at_one_half(dtype):
+    # A camera-facing plane (constant depth) next to a farther strip. With 16-bit moments
+    # (msm.quantize: 1/65535 steps after the optimized transform) the texels of the plane
+    # all hold the same rounded moments, which are no longer exactly those of one depth;
+    # the alpha = 3e-5 bias and the guards keep O within 1e-5 of 0.5 (measured 5.7e-6,
+    # 8e-6 in float32); a sign or decoding error moves it by >= 1e-2.
+    z = np.full((40, 60), 2.0)
+    z[:, :5] = 3.0
+    o = M.mbvo(z, 0.1, FOV, storage="msm16", dtype=dtype)
+    assert np.abs(o[5:-5, 20:-5] - 0.5).max() < 1e-5
+    with pytest.raises(ValueError, match="storage"):
+        M.mbvo(z, 0.1, FOV, storage="half")

@@ -280,10 +280,10 @@ def test_line_sampling_converges_like_one_over_sqrt_n():
                         for s in seeds])  # fmt: skip
 
     ratio = math.sqrt(mse(10) / mse(1000))
-    # 1/sqrt(N) predicts 10. Every pixel rotates the same radii, so one seed's errors are
-    # correlated across pixels and a single seed's ratio ranges ~6 .. 21; the mean squared
-    # error over 8 seeds is within ~15 % of its expectation, so [5, 20] is many sigma wide yet
-    # excludes 1/N (100) and 1/N^(1/4) (3.2).
+    # 1/sqrt(N) predicts 10. Pixels share 16 base patterns per seed, so one seed's errors
+    # are still somewhat correlated across pixels; the mean squared error over 8 seeds is
+    # within ~15 % of its expectation, so [5, 20] is many sigma wide yet excludes 1/N (100)
+    # and 1/N^(1/4) (3.2).
     assert 5 <= ratio <= 20, ratio
 
 

@@ -1,8 +1,9 @@
 """Volumetric obscurance on the camera's depth buffer: one module per technique.
 
 * ``line_sampling``: the seed's line samples of the sphere (Loos and Sloan 2010), lesson 13;
-* ``area_sampling``: mean and standard deviation of the footprint's depths from mipmaps, the
-  seed's ``V_c`` term, lesson 14;
+* ``area_sampling``: mean and standard deviation of the footprint's depths (from summed-area
+  tables by default, from the seed's mipmaps with ``footprint="mip"``), the seed's ``V_c``
+  term, lesson 14;
 * ``mbvo``: moment-based volumetric obscurance, four depth moments and their canonical
   three-point representation (``softrice.msm``), lesson 15.
 

@@ -107,9 +107,10 @@ def _pixel(depth, i, j, d, r_px, big_r, p, v, c, s):
     for k in range(p.shape[0]):
         x = cx + r_px * (c * p[k, 0] - s * p[k, 1])
         y = cy + r_px * (s * p[k, 0] + c * p[k, 1])
-        col, row = math.floor(x), math.floor(y)
-        if col < 0 or col >= width or row < 0 or row >= height or v[k] <= 0.0:
+        # compare as floats first: a huge disk puts x, y beyond the range of an integer
+        if not (0.0 <= x < width and 0.0 <= y < height) or v[k] <= 0.0:
             continue
+        col, row = math.floor(x), math.floor(y)
         den += v[k]
         z_s = depth[row, col]
         if not math.isnan(z_s):

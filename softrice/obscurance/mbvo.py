@@ -13,8 +13,8 @@ depth (the *pin*). The obscurance is that distribution's expectation of the occu
 Steps per pixel:
 
 1. Normalised depth ``u`` in [0, 1] (``warp``): ``u`` is affine in ``g(z)``, with ``g`` one
-   of ``area_sampling.WARPS``: ``"depth"`` (``z``, the default), ``"log"`` or
-   ``"reciprocal"`` (``-1/z``), mapped so the frame's covered depths span
+   of ``area_sampling.WARPS``: ``"depth"`` (``z``; the default for float32), ``"log"`` (the
+   default for float64) or ``"reciprocal"`` (``-1/z``), mapped so the frame's covered depths span
    ``[MARGIN, 1 - MARGIN]`` (``MARGIN = 1/16``: depths of exactly 0 or 1 keep the biased
    Hankel matrix singular, msm docstring). The sushi bar spans 0.5 .. 180 m at 320 x 180
    while the sphere radius is 0.116 m: linearly a chord is ~1e-3 of the range, under the log
@@ -103,6 +103,8 @@ WARP = None  # by dtype: WARP_BY_DTYPE
 WARP_BY_DTYPE = {np.dtype(np.float32): "depth", np.dtype(np.float64): "log"}
 #: Moment bias per compute dtype (msm docstring: ~1e-6 .. 3e-6 for float32).
 ALPHA = {np.dtype(np.float32): 3e-6, np.dtype(np.float64): 1e-9}
+ALPHA_16BIT = 3e-5  # with storage="msm16", as for 16-bit moment shadow maps
+STORAGES = ("float", "msm16")
 
 
 def _choice(value: str, options: tuple[str, ...], name: str) -> str:
@@ -142,12 +144,16 @@ def footprint_moments(
     footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
+    storage: str = "float",
 ) -> tuple[np.ndarray, np.ndarray, Warp, np.ndarray]:
     """The footprint's moments of ``u``: ``(b (H, W, 4), coverage (H, W), warp, size)``.
 
     ``b`` are the moments of the covered texels (NaN where the pixel is empty), in ``dtype``
     (the storage precision); ``size`` is the mip level or the square's half-width
-    (``area_sampling.footprint_means``)."""
+    (``area_sampling.footprint_means``). ``storage="msm16"`` first rounds every texel's
+    moments to 16 bits with moment shadow mapping's optimized quantization
+    (``msm.quantize`` / ``msm.dequantize``), as a 16-bit moment texture would hold them."""
+    _choice(storage, STORAGES, "storage")
     dt = _check_dtype(dtype)
     d = check_view_depth(view_depth)
     r_px = pixel_radius(d, check_radius(radius), fov_y)
@@ -155,8 +161,12 @@ def footprint_moments(
     covered = ~np.isnan(d)
     u = np.where(covered, w.to_u(np.where(covered, d, 1.0)), 0.0).astype(dt)
     c = covered.astype(dt)
-    u2 = u * u
-    chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
+    if storage == "msm16":
+        q = msm.dequantize(msm.quantize(msm.moments(u, np.float64)), dt)
+        chans = np.concatenate([c[..., None], c[..., None] * q], axis=-1)
+    else:
+        u2 = u * u
+        chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
     m, size = footprint_means(chans, r_px, dt, level_bias, footprint)
     with np.errstate(divide="ignore", invalid="ignore"):
         b = m[..., 1:] / m[..., :1]
@@ -193,6 +203,7 @@ def mbvo_terms(
     footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
+    storage: str = "float",
 ) -> dict[str, np.ndarray]:
     """Intermediate buffers for lessons: ``b``, ``coverage``, ``size``, supports ``z``
     (H, W, 3, metres) and weights ``w`` (H, W, 3); and the ``warp`` used."""
@@ -201,13 +212,17 @@ def mbvo_terms(
     warp = WARP_BY_DTYPE[dt] if warp is None else warp
     d = check_view_depth(view_depth)
     b, coverage, wp, size = footprint_moments(
-        d, radius, fov_y, warp=warp, footprint=footprint, level_bias=level_bias, dtype=dt
-    )
+        d, radius, fov_y, warp=warp, footprint=footprint, level_bias=level_bias, dtype=dt,
+        storage=storage,
+    )  # fmt: skip
     if pin == "pixel":
         u_pin = np.where(np.isnan(d), np.nan, wp.to_u(np.where(np.isnan(d), 1.0, d)))
     else:
         u_pin = b[..., 0]
-    a = ALPHA[dt] if alpha is None else float(alpha)
+    if alpha is None:
+        a = ALPHA_16BIT if storage == "msm16" else ALPHA[dt]
+    else:
+        a = float(alpha)
     u_s, w_s = msm.canonical_representation(b, u_pin.astype(dt), alpha=a, dtype=dt)
     z_s = wp.to_depth(u_s)
     return {"b": b, "coverage": coverage, "size": size, "z": z_s, "w": w_s, "warp": wp}
@@ -225,6 +240,7 @@ def mbvo(
     footprint: str = FOOTPRINT,
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
+    storage: str = "float",
 ) -> np.ndarray:
     """Moment-based volumetric obscurance (H, W) float32 in [0, 1], NaN where empty.
 
@@ -232,7 +248,8 @@ def mbvo(
     one for ``dtype``: ``WARP_BY_DTYPE``; module docstring);
     ``alpha``: moment bias (default ``ALPHA[dtype]``); ``footprint``: ``"sat"`` (default) or
     ``"mip"`` (``area_sampling.FOOTPRINTS``); ``dtype``: precision of the stored moments and
-    of the canonical representation."""
+    of the canonical representation; ``storage``: ``"float"`` (moments kept in ``dtype``) or
+    ``"msm16"`` (each texel's moments rounded to 16 bits first, ``footprint_moments``)."""
     _choice(ramp, RAMPS, "ramp")
     r = check_radius(radius)
     if alpha is not None and not (math.isfinite(float(alpha)) and 0 <= float(alpha) <= 1):
@@ -240,7 +257,7 @@ def mbvo(
     d = check_view_depth(view_depth)
     t = mbvo_terms(
         d, r, fov_y, pin=pin, warp=warp, alpha=alpha, footprint=footprint,
-        level_bias=level_bias, dtype=dtype,
+        level_bias=level_bias, dtype=dtype, storage=storage,
     )  # fmt: skip
     f = occupancy(t["z"], d[..., None], r, ramp)
     with np.errstate(invalid="ignore"):
