@@ -59,3 +59,22 @@ def test_line_sampling_error_matches_its_sample_count(sushi):
     # 64 samples: RMSE 0.041 measured; 1/sqrt(N) from the 16-sample figure (0.099 at
     # 1280x720) predicts 0.049. Between 0.03 and 0.06 excludes 16 (0.099) and 256 (0.024).
     assert 0.03 < rmse(line_sampling(depth, radius, fov, samples=64)) < 0.06
+
+
+def test_a_depth_step_against_the_exact_integral():
+    # Two camera-facing planes, 2 m and 3 m away, meeting in a vertical step; the sphere
+    # projects to 10 px on the near side. The exact integral falls from 0.5 to 0.27 towards
+    # the step on the near side and jumps to 0.72 on the far side. Measured worst pixel
+    # errors: AS 0.054 (the seed's spread 1: 0.11, sigma ignored: 0.17, mip: 0.048), MBVO
+    # 0.016 (mip footprint: 0.071); the bounds keep ~30 % over the defaults' figures.
+    from softrice.obscurance import focal_pixels
+
+    h, w, fov = 40, 80, 60.0
+    z = np.full((h, w), 2.0)
+    z[:, w // 2 :] = 3.0
+    radius = 10 * 2.0 / focal_pixels(h, fov)
+    truth = exhaustive_obscurance(z, radius, fov)
+    inner = (slice(5, -5), slice(5, -5))  # away from the screen border
+    assert truth[20, w // 2 - 1] < 0.3 and truth[20, w // 2] > 0.7  # the step is resolved
+    assert np.abs(area_sampling(z, radius, fov) - truth)[inner].max() < 0.07
+    assert np.abs(mbvo(z, radius, fov) - truth)[inner].max() < 0.025
