@@ -48,6 +48,7 @@ from softrice.obscurance.area_sampling import area_sampling  # noqa: E402
 from softrice.obscurance.line_sampling import line_sampling  # noqa: E402
 from softrice.obscurance.mbvo import mbvo  # noqa: E402
 from softrice.reference import exhaustive_obscurance  # noqa: E402
+from softrice.tradeoff import pareto  # noqa: E402
 
 LS_SAMPLES = (1, 4, 16, 64, 256, 1000)
 BASELINE = "ls 16"
@@ -97,14 +98,11 @@ def measure(depth, radius, fov, truth, reps: int, seeds: int) -> list[dict]:
     return rows
 
 
-def pareto(rows: list[dict]) -> list[dict]:
-    """Rows no other row beats in both time and RMSE, fastest first."""
-    front, best = [], math.inf
-    for r in sorted(rows, key=lambda r: (r["time"], r["rmse"])):
-        if r["rmse"] < best:
-            front.append(r)
-            best = r["rmse"]
-    return front
+def pareto_front(rows: list[dict]) -> list[dict]:
+    """The rows on the Pareto front of (time, RMSE) (``softrice.tradeoff.pareto``), fastest
+    first."""
+    on = pareto([(r["time"], r["rmse"]) for r in rows])
+    return sorted((r for r, keep in zip(rows, on, strict=True) if keep), key=lambda r: r["time"])
 
 
 def plot(rows: list[dict], path: str, title: str) -> None:
@@ -121,7 +119,7 @@ def plot(rows: list[dict], path: str, title: str) -> None:
         for r in sel:
             ax.annotate(r["name"], (r["time"], r["rmse"]), fontsize=7, xytext=(4, 3),
                         textcoords="offset points")  # fmt: skip
-    front = pareto(rows)
+    front = pareto_front(rows)
     ax.plot([r["time"] for r in front], [r["rmse"] for r in front], "k--", lw=0.8,
             label="Pareto front", zorder=2)  # fmt: skip
     ax.set(xscale="log", yscale="log", xlabel="seconds per frame (median)",
@@ -157,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{t_ref:.1f} s (first call, includes JIT load)")  # fmt: skip
     rows = measure(depth, radius, fov, truth, args.reps, args.seeds)
     base = next(r["time"] for r in rows if r["name"] == BASELINE)
-    front = {r["name"] for r in pareto(rows)}
+    front = {r["name"] for r in pareto_front(rows)}
     head = ["technique", "s/frame", "min-max", f"vs {BASELINE}", "RMSE", "max error", "Pareto"]
     body = [[r["name"], f"{r['time']:.3f}", f"{r['min']:.3f}-{r['max']:.3f}",
              ratio(r["time"], base), f"{r['rmse']:.4f}", f"{r['max_error']:.3f}",

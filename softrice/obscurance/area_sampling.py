@@ -116,6 +116,7 @@ from numba import njit, prange
 from numpy.typing import ArrayLike
 
 from softrice.filtering import generate_mipmaps
+from softrice.msm import _check_dtype  # float32 or float64, else ValueError
 from softrice.obscurance._common import check_radius, check_view_depth, pixel_radius
 
 #: Half-width of the uniform model in units of sigma: the slide's 1 or the moment-matched
@@ -139,13 +140,6 @@ def _check_level_bias(level_bias: float) -> float:
     if not (math.isfinite(b) and -8.0 <= b <= 8.0):
         raise ValueError(f"level_bias must be a number of mip levels in [-8, 8], got {level_bias}")
     return b
-
-
-def _check_dtype(dtype) -> np.dtype:
-    dt = np.dtype(dtype)
-    if dt not in (np.float32, np.float64):
-        raise ValueError(f"dtype must be float32 or float64, got {dt}")
-    return dt
 
 
 # --------------------------------------------------------------------------- footprint lookup

@@ -82,12 +82,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from softrice import msm
+from softrice.msm import _check_dtype
 from softrice.obscurance._common import check_radius, check_view_depth, pixel_radius
 from softrice.obscurance.area_sampling import (
     FOOTPRINT,
     LEVEL_BIAS,
     WARPS,
-    _check_dtype,
     footprint_means,
     unwarp_depth,
     warp_depth,
@@ -209,7 +209,6 @@ def mbvo_terms(
     (H, W, 3, metres) and weights ``w`` (H, W, 3); and the ``warp`` used."""
     _choice(pin, PINS, "pin")
     dt = _check_dtype(dtype)
-    warp = WARP_BY_DTYPE[dt] if warp is None else warp
     d = check_view_depth(view_depth)
     b, coverage, wp, size = footprint_moments(
         d, radius, fov_y, warp=warp, footprint=footprint, level_bias=level_bias, dtype=dt,
@@ -246,10 +245,11 @@ def mbvo(
 
     ``ramp`` in ``RAMPS``, ``pin`` in ``PINS``, ``warp`` in ``WARPS`` or None (the better
     one for ``dtype``: ``WARP_BY_DTYPE``; module docstring);
-    ``alpha``: moment bias (default ``ALPHA[dtype]``); ``footprint``: ``"sat"`` (default) or
-    ``"mip"`` (``area_sampling.FOOTPRINTS``); ``dtype``: precision of the stored moments and
-    of the canonical representation; ``storage``: ``"float"`` (moments kept in ``dtype``) or
-    ``"msm16"`` (each texel's moments rounded to 16 bits first, ``footprint_moments``)."""
+    ``alpha``: moment bias (default ``ALPHA[dtype]``, ``ALPHA_16BIT`` with 16-bit storage);
+    ``footprint``: ``"sat"`` (default) or ``"mip"`` (``area_sampling.FOOTPRINTS``);
+    ``dtype``: precision of the stored moments and of the canonical representation;
+    ``storage``: ``"float"`` (moments kept in ``dtype``) or ``"msm16"`` (each texel's moments
+    rounded to 16 bits first, ``footprint_moments``)."""
     _choice(ramp, RAMPS, "ramp")
     r = check_radius(radius)
     if alpha is not None and not (math.isfinite(float(alpha)) and 0 <= float(alpha) <= 1):
