@@ -330,24 +330,25 @@ def _hausdorff_scalar(b1, b2, b3, b4, zf, one, eps, tiny):
     return min(max(s, zero), one)
 
 
+@njit(cache=True, inline="always")
+def _biased_row(b, i, alpha, one):
+    """Row i of b under the moment bias (1 - alpha) b + alpha / 2, and whether all four
+    moments are numbers (an empty texel is NaN)."""
+    keep = one - alpha
+    ab = alpha * (one / (one + one))
+    b1, b2, b3, b4 = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
+    ok = b1 == b1 and b2 == b2 and b3 == b3 and b4 == b4
+    return ok, keep * b1 + ab, keep * b2 + ab, keep * b3 + ab, keep * b4 + ab
+
+
 @njit(cache=True, parallel=True)
 def _kernel(b, z_f, alpha, depth_bias, one, eps, tiny, hausdorff, out):
-    half = one / (one + one)
-    keep = one - alpha
-    ab = alpha * half
     for i in prange(z_f.shape[0]):
-        b1 = b[i, 0]
-        b2 = b[i, 1]
-        b3 = b[i, 2]
-        b4 = b[i, 3]
+        ok, b1, b2, b3, b4 = _biased_row(b, i, alpha, one)
         zf = z_f[i] - depth_bias
-        if not (b1 == b1 and b2 == b2 and b3 == b3 and b4 == b4 and zf == zf):
+        if not (ok and zf == zf):
             out[i] = one - one
             continue
-        b1 = keep * b1 + ab
-        b2 = keep * b2 + ab
-        b3 = keep * b3 + ab
-        b4 = keep * b4 + ab
         if hausdorff:
             out[i] = _hausdorff_scalar(b1, b2, b3, b4, zf, one, eps, tiny)
         else:
@@ -398,24 +399,15 @@ def _canonical_scalar(b1, b2, b3, b4, zp, one, eps, tiny, out_z, out_w):
 
 @njit(cache=True, parallel=True)
 def _canonical_kernel(b, z_p, alpha, one, eps, tiny, out_z, out_w):
-    half = one / (one + one)
-    keep = one - alpha
-    ab = alpha * half
     for i in prange(z_p.shape[0]):
-        b1 = b[i, 0]
-        b2 = b[i, 1]
-        b3 = b[i, 2]
-        b4 = b[i, 3]
+        ok, b1, b2, b3, b4 = _biased_row(b, i, alpha, one)
         zp = z_p[i]
-        if not (b1 == b1 and b2 == b2 and b3 == b3 and b4 == b4 and zp == zp):
+        if not (ok and zp == zp):
             for k in range(3):
                 out_z[i, k] = np.nan
                 out_w[i, k] = np.nan
             continue
-        _canonical_scalar(
-            keep * b1 + ab, keep * b2 + ab, keep * b3 + ab, keep * b4 + ab, zp, one, eps, tiny,
-            out_z[i], out_w[i],
-        )  # fmt: skip
+        _canonical_scalar(b1, b2, b3, b4, zp, one, eps, tiny, out_z[i], out_w[i])
 
 
 # --------------------------------------------------------------------------- numpy path
