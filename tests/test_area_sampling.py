@@ -15,10 +15,11 @@ import math
 import numba
 import numpy as np
 import pytest
+from obscurance_cases import brute_box_mean, roughness
+from obscurance_cases import floor_case as tilted_floor
 
 from softrice.obscurance import area_sampling as AS
 from softrice.obscurance._common import focal_pixels, pixel_radius
-from softrice.reference import exhaustive_obscurance
 
 FOV = 60.0
 DTYPES = (np.float32, np.float64)
@@ -160,22 +161,6 @@ def test_empty_texels_lower_coverage_not_depth(footprint):
 # --------------------------------------------------------------------------- summed-area tables
 
 
-def brute_box_mean(img: np.ndarray, i: int, j: int, a: float) -> np.ndarray:
-    """Mean of ``img`` (H, W, C) over the square of half-width ``a`` around pixel centre
-    (j + 1/2, i + 1/2), clipped to the screen, texels weighted by covered area (float64)."""
-    h, w = img.shape[:2]
-    if a <= 0.5:
-        return img[i, j].astype(np.float64)
-    x0, x1 = max(j + 0.5 - a, 0.0), min(j + 0.5 + a, float(w))
-    y0, y1 = max(i + 0.5 - a, 0.0), min(i + 0.5 + a, float(h))
-    k = np.arange(w)
-    wx = np.clip(np.minimum(k + 1, x1) - np.maximum(k, x0), 0.0, None)
-    k = np.arange(h)
-    wy = np.clip(np.minimum(k + 1, y1) - np.maximum(k, y0), 0.0, None)
-    weight = wy[:, None] * wx[None, :]
-    return (weight[..., None] * img).sum(axis=(0, 1)) / weight.sum()
-
-
 def test_sat_box_means_match_brute_force():
     rng = np.random.default_rng(11)
     h, w = 23, 37
@@ -236,27 +221,9 @@ def test_sat_stats_keep_a_small_sigma_far_away():
         assert st.mu[i, j] == pytest.approx(mu, rel=1e-14)
 
 
-def perspective_floor(h=128, w=96, c0=8.0):
-    """View depth of a plane seen at an angle: 1 / depth affine in the row (f / (i + c0))."""
-    i = np.arange(h) + 0.5
-    return np.repeat((focal_pixels(h, FOV) / (i + c0))[:, None], w, axis=1)
-
-
-def roughness(o: np.ndarray, rows: np.ndarray) -> float:
-    """Largest |second difference| down the middle column over ``rows`` (a boolean mask)."""
-    col = o[:, o.shape[1] // 2].astype(np.float64)
-    keep = rows[1:-1] & rows[:-2] & rows[2:]
-    return float(np.abs(np.diff(col, 2))[keep].max())
-
-
 @pytest.fixture(scope="module")
 def floor_case():
-    z = perspective_floor()
-    r = 0.5  # r_px 8 .. 45 on the rows whose disk stays on screen
-    r_px = pixel_radius(z, r, FOV)[:, 0]
-    i = np.arange(z.shape[0]) + 0.5
-    rows = (i - r_px > 0) & (i + r_px < z.shape[0])
-    return z, r, rows, roughness(exhaustive_obscurance(z, r, FOV), rows)
+    return tilted_floor()
 
 
 # The exact integral over nearest texels is itself slightly rough (disk edges cross texel

@@ -12,12 +12,13 @@ from __future__ import annotations
 import numba
 import numpy as np
 import pytest
+from obscurance_cases import brute_box_mean, roughness
+from obscurance_cases import floor_case as tilted_floor
 
 from softrice import msm
 from softrice.obscurance import area_sampling as AS
 from softrice.obscurance import mbvo as M
 from softrice.obscurance._common import focal_pixels, pixel_radius
-from softrice.reference import exhaustive_obscurance
 
 FOV = 60.0
 DTYPES = (np.float32, np.float64)
@@ -253,18 +254,6 @@ def test_bad_input_raises_value_error(kwargs):
 # --------------------------------------------------------------------------- footprint="sat"
 
 
-def brute_box_mean(img: np.ndarray, i: int, j: int, a: float) -> np.ndarray:
-    """Mean of ``img`` (H, W, C) over the square of half-width ``a`` around pixel centre
-    (j + 1/2, i + 1/2), clipped to the screen, texels weighted by covered area (float64)."""
-    h, w = img.shape[:2]
-    x0, x1 = max(j + 0.5 - a, 0.0), min(j + 0.5 + a, float(w))
-    y0, y1 = max(i + 0.5 - a, 0.0), min(i + 0.5 + a, float(h))
-    wx = np.clip(np.minimum(np.arange(w) + 1, x1) - np.maximum(np.arange(w), x0), 0.0, None)
-    wy = np.clip(np.minimum(np.arange(h) + 1, y1) - np.maximum(np.arange(h), y0), 0.0, None)
-    weight = wy[:, None] * wx[None, :]
-    return (weight[..., None] * img).sum(axis=(0, 1)) / weight.sum()
-
-
 def test_sat_moments_are_box_moments():
     rng = np.random.default_rng(7)
     z = rng.uniform(1.0, 9.0, size=(24, 40))
@@ -284,21 +273,7 @@ def test_sat_moments_are_box_moments():
 
 @pytest.fixture(scope="module")
 def floor_case():
-    """A plane seen at an angle: 1 / view depth affine in the row; rows whose disk stays on
-    screen, and the roughness of the exact integral there."""
-    h, w, r = 128, 96, 0.5  # r_px 8 .. 45 on the kept rows
-    i = np.arange(h) + 0.5
-    z = np.repeat((focal_pixels(h, FOV) / (i + 8.0))[:, None], w, axis=1)
-    r_px = pixel_radius(z, r, FOV)[:, 0]
-    rows = (i - r_px > 0) & (i + r_px < h)
-    return z, r, rows, roughness(exhaustive_obscurance(z, r, FOV), rows)
-
-
-def roughness(o: np.ndarray, rows: np.ndarray) -> float:
-    """Largest |second difference| down the middle column over ``rows`` (a boolean mask)."""
-    col = o[:, o.shape[1] // 2].astype(np.float64)
-    keep = rows[1:-1] & rows[:-2] & rows[2:]
-    return float(np.abs(np.diff(col, 2))[keep].max())
+    return tilted_floor()
 
 
 # As in test_area_sampling: the exact integral over nearest texels has max |second
