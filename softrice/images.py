@@ -39,7 +39,7 @@ import os
 import secrets
 import struct
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import imageio.v3 as iio
@@ -167,6 +167,57 @@ def _write_png16(path: str, data: np.ndarray) -> None:
         f.write(_png16_bytes(data))
 
 
+def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object]) -> Path:
+    """Create ``path`` through ``write(tmp)`` so that no reader ever sees a partial file.
+
+    ``write`` fills a fresh temporary file in the same folder; it is flushed to disk and
+    renamed over ``path`` (``os.replace``), so an existing file is only ever replaced by a
+    complete one. On any error the temporary file is removed and the error propagates.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The target; its folder must exist.
+    write : callable
+        ``write(tmp)`` writes the whole content to the path ``tmp``.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> target = Path(tempfile.mkdtemp()) / "note.txt"
+    >>> atomic_write(target, lambda tmp: tmp.write_text("done")).read_text()
+    'done'
+    """
+    target = Path(path)
+    # O_EXCL with mode 0o666 so the new file gets the usual umask-based permissions.
+    while True:
+        tmp = target.parent / f".{target.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            break
+        except FileExistsError:  # pragma: no cover - 48 random bits collided
+            continue
+    try:
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return target
+
+
 def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = False) -> Path:
     """Write ``image`` to the PNG file ``path`` atomically and return the path.
 
@@ -235,31 +286,15 @@ def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = F
             "create it or pass mkdir=True"
         )
 
-    # O_EXCL with mode 0o666 so the new file gets the usual umask-based permissions.
-    while True:
-        tmp = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
-        try:
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            break
-        except FileExistsError:  # pragma: no cover - 48 random bits collided
-            continue
-    try:
+    def encode(tmp: Path) -> None:
         if data.dtype == np.uint16 and data.ndim == 3:
             _write_png16(str(tmp), data)
         else:
             # zlib level 3: ~2x faster than the default for ~12 % larger files (measured on
             # the sushi bar's views); the bytes are still the same for the same image
             iio.imwrite(str(tmp), data, extension=".png", compress_level=PNG_COMPRESS_LEVEL)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+
+    atomic_write(target, encode)
     return target
 
 

@@ -234,14 +234,9 @@ def write_animation(path: str | Path, pictures: Sequence[np.ndarray], fps: float
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     frames = np.stack([images._encode_float(np.asarray(p)) for p in pictures])  # as PNGs are
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        iio.imwrite(tmp, frames, extension=".gif",
-                    duration=1000.0 / fps, loop=0)  # fmt: skip
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return images.atomic_write(
+        path, lambda tmp: iio.imwrite(tmp, frames, extension=".gif", duration=1000.0 / fps, loop=0)
+    )
 
 
 def render_path(

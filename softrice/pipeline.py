@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from softrice import views
+from softrice import images, views
 from softrice.deferred import shade
 from softrice.gbuffer import GBuffer, build_gbuffer
 from softrice.raster import RasterResult, rasterize, validate_size
@@ -158,13 +158,8 @@ def prepare_output_dir(out_dir: str | Path) -> Path:
 
 
 def _write_json(path: Path, data: dict) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        tmp.write_text(json.dumps(data, indent=2) + "\n")
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    text = json.dumps(data, indent=2) + "\n"
+    return images.atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 Progress = Callable[[str], None]

@@ -505,3 +505,20 @@ def test_tick_labels_never_overlap_and_keep_both_ends():
         assert all(left >= 0 and left + font.getlength(text) <= width for _, left, text in placed)
     assert len(im._place_ticks(ticks, 5, 990, 1000, 5, font)) == 11
     assert len(im._place_ticks(ticks, 5, 390, 400, 5, font)) < 11
+
+
+def test_atomic_write_failure_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
+    target = tmp_path / "out.json"
+    target.write_text("old")
+
+    def half_then_fail(tmp):
+        tmp.write_text("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        im.atomic_write(target, half_then_fail)
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
+    im.atomic_write(target, lambda tmp: tmp.write_text("new"))
+    assert target.read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]

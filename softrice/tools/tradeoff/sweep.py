@@ -365,10 +365,6 @@ def _plain(x):
 
 def write_text(path: Path, text: str) -> Path:
     """Write ``text`` atomically: a temporary file in the same folder, then a rename."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    from softrice import images
+
+    return images.atomic_write(path, lambda tmp: tmp.write_text(text))
