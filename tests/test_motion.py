@@ -210,3 +210,23 @@ def test_keyframes_from_toml(tmp_path):
         sr.load_scene(bad)
     with pytest.raises(ValueError, match="no keyframes"):
         motion.scene_path(sr.builtin_scene("plane"), "keyframes", 3)
+
+
+def test_a_dollied_camera_still_sees_the_grazing_floor(box_scene):
+    """A camera dollied a little still sees (nearly) every light-facing point of the first
+    frame, also where the floor is seen at a grazing angle (view cosine < 0.2, where one
+    pixel covers a long strip of the floor). A distance test without the 1/cos stretch
+    keeps 76 % of these points here."""
+    grazing = dataclasses.replace(
+        box_scene.camera, eye=np.array([0.0, 0.35, 6.0]), target=np.array([0.0, 0.0, -4.0])
+    )
+    path = motion.camera_path(grazing, "dolly", 2, amount=0.03)
+    frames = [sr.render(motion.with_camera(box_scene, c), 161, 91) for c in path.cameras]
+    points = motion.surface_points(frames[0].gbuffer, box_scene.light.direction)
+    view = grazing.eye - points.position
+    cos = np.abs(np.einsum("nk,nk->n", points.normal, view)) / np.linalg.norm(view, axis=1)
+    low = cos < 0.2
+    assert low.sum() > 300  # the case the test is about is present
+    seen = motion.seen_by(points, frames[1], path.cameras[1])
+    assert seen[low].mean() > 0.98
+    assert seen.mean() > 0.98
