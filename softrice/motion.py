@@ -37,7 +37,7 @@ from softrice import transforms, validation
 from softrice.gbuffer import GBuffer
 from softrice.scene import Camera, Scene, transform_matrix
 
-PATHS = ("dolly", "strafe", "turn")
+PATHS = ("dolly", "strafe", "turn", "sway")
 #: What ``softrice render --path`` offers: the moves above and a scene's own keyframes.
 SCENE_PATHS = (*PATHS, "keyframes")
 
@@ -82,14 +82,16 @@ def camera_path(camera: Camera, kind: str, frames: int, amount: float | None = N
     ----------
     camera : Camera
         The first frame's camera.
-    kind : {"dolly", "strafe", "turn"}
+    kind : {"dolly", "strafe", "turn", "sway"}
         ``dolly``: forward along the view direction; ``strafe``: to the camera's right;
-        ``turn``: a yaw about the world's up through the eye.
+        ``turn``: a yaw about the world's up through the eye; ``sway``: forward and back
+        again (``amount * sin(2 pi t)``), the move where a box size near a quantisation
+        step would flip back and forth without hysteresis.
     frames : int
         Number of frames (>= 1); the first is ``camera`` itself.
     amount : float, optional
         The whole move: metres for dolly and strafe (default 2 % of the eye-target
-        distance), degrees for turn (default 1).
+        distance) and for sway (its swing, default 30 %), degrees for turn (default 1).
 
     Returns
     -------
@@ -106,11 +108,13 @@ def camera_path(camera: Camera, kind: str, frames: int, amount: float | None = N
     if kind not in PATHS:
         raise ValueError(f"kind must be one of {', '.join(PATHS)}, got {kind!r}")
     distance = float(np.linalg.norm(camera.target - camera.eye))
-    default = 1.0 if kind == "turn" else 0.02 * distance
+    default = {"turn": 1.0, "sway": 0.3 * distance}.get(kind, 0.02 * distance)
     amount = default if amount is None else float(amount)
     if not math.isfinite(amount):
         raise ValueError(f"amount must be a finite number, got {amount!r}")
     ts = np.linspace(0.0, 1.0, frames) if frames > 1 else np.zeros(1)
+    if kind == "sway":
+        ts = np.sin(2.0 * np.pi * np.arange(frames) / frames)
     forward = camera.forward
     right = np.cross(forward, camera.up)
     right /= np.linalg.norm(right)
@@ -122,7 +126,7 @@ def camera_path(camera: Camera, kind: str, frames: int, amount: float | None = N
                 _moved(camera, camera.eye, camera.eye + yaw @ (camera.target - camera.eye))
             )
         else:
-            step = (forward if kind == "dolly" else right) * amount * t
+            step = (right if kind == "strafe" else forward) * amount * t
             cameras.append(_moved(camera, camera.eye + step, camera.target + step))
     return CameraPath(tuple(cameras), kind)
 

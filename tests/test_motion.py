@@ -65,6 +65,10 @@ def test_paths_move_as_named(box_scene):
     assert np.allclose(turn.cameras[-1].eye, cam.eye)
     flat = [np.array([v[0], v[2]]) / np.hypot(v[0], v[2]) for v in (f0, f1)]
     assert math.degrees(math.acos(np.clip(flat[0] @ flat[1], -1, 1))) == pytest.approx(3.0)
+    sway = motion.camera_path(cam, "sway", 4, amount=0.5)  # in, back, out, back
+    offsets = [float(np.dot(c.eye - cam.eye, cam.forward)) for c in sway.cameras]
+    assert offsets == pytest.approx([0.0, 0.5, 0.0, -0.5], abs=1e-12)
+    assert all(np.allclose(c.forward, cam.forward) for c in sway.cameras)
 
 
 def test_keyframes_pass_through_every_key():

@@ -60,7 +60,7 @@ class Sweep:
     depth_samples: int = 200_000
     raster_subdivisions: tuple[int, ...] = (3, 5, 7)
     raster_sizes: tuple[int, ...] = (512, 1024)
-    motion_paths: tuple[str, ...] = ("strafe", "turn")
+    motion_paths: tuple[str, ...] = ("strafe", "turn", "sway")
     motion_frames: int = 4
     motion_partitions: tuple[str, ...] = ("pssm", "sdsm")
     motion_stabilize: tuple[object, ...] = (False, "snap", "quantize", True)
