@@ -144,6 +144,40 @@ def test_solids_sort_the_builtin_scenes():
     assert np.all(np.einsum("ij,ij->i", s.normals, s.positions[s.faces].mean(axis=1)) > 0)
 
 
+def test_hemisphere_open_ground_is_zero_and_a_wall_fills_a_cap():
+    scene = scene_of(ground(), *wall_box())
+    x = np.linspace(-3.1, -1.1, 5)
+    far = points_on(scene, np.stack([x, np.zeros(5), 0.3 * x], 1), "ground")
+    # every ray turned upward starts eps above the floor and meets nothing
+    np.testing.assert_array_equal(world_obscurance(scene, far, R, samples=16, hemisphere=True), 0)
+    t = np.linspace(0.05, 0.95, 9)
+    g = points_on(scene, np.stack([-t * R, np.zeros(9), np.full(9, 0.05)], 1), "ground")
+    o = world_obscurance(scene, g, R, samples=1024, seed=1, hemisphere=True)
+    # the half ball above the floor: the wall fills the upper half of the cap beyond x = 0,
+    # the cap's share of the whole ball, cap(t) / 2, is cap(t) of the half ball
+    np.testing.assert_allclose(o[0], cap(t), atol=6e-3)
+    # the whole ball's share on a floor is (1 + hemisphere share) / 2 (the lower half solid):
+    # the identity softrice.obscurance.hemisphere's remap inverts
+    whole = world_obscurance(scene, g, R, samples=1024, seed=1)
+    np.testing.assert_allclose(2 * whole[0] - 1, o[0], atol=8e-3)
+
+
+def test_hemisphere_of_a_sheet_counts_only_its_own_side():
+    # a point on the top of a thin box floating in the air: its lower half ball is only
+    # partly solid, so 2 O - 1 < 0 (the remap clips it to 0); the half ball above is empty
+    slab = prim.box((4.0, 0.1 * R, 4.0), name="slab").transformed(
+        transform_matrix(translate=(0.0, 1.0, 0.0)))  # fmt: skip
+    scene = scene_of(slab)
+    g = points_on(scene, [[0.1, 1.0 + 0.05 * R, 0.2]], "slab")
+    g.triangle[:] = int(np.argmax(np.asarray(scene.merged().face_normals)[:, 1]))  # the top
+    whole = world_obscurance(scene, g, R, samples=512, seed=4)
+    half = world_obscurance(scene, g, R, samples=512, seed=4, hemisphere=True)
+    # the ball's share inside the slab: the half ball minus the cap beyond the slab's
+    # underside, 0.1 R below the point
+    np.testing.assert_allclose(whole[0, 0], 0.5 - cap(0.1), atol=5e-3)
+    assert half[0, 0] == 0.0
+
+
 # ---------------------------------------------------------------- estimator
 
 
@@ -206,6 +240,7 @@ def test_rendered_frame_odd_size_nan_where_empty_and_deterministic():
         ({"samples": 8.0}, "samples must be an even whole number"),
         ({"seed": -2}, "seed must be a whole number >= 0"),
         ({"gbuffer": object()}, "gbuffer must have .position"),
+        ({"hemisphere": "yes"}, "hemisphere must be True or False"),
     ],
 )
 def test_rejects_bad_input(kwargs, match):

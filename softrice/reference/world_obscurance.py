@@ -27,7 +27,9 @@ Definition. For a G-buffer point ``p`` and a sphere radius ``R``,
   as what.
 
 A point on an open floor thus gets 1/2, the same as the screen-space model's flat open
-surface.
+surface. With ``hemisphere=True`` the ball is cut to its half on the side of the surface's
+normal, ``vol(H(p, R) ∩ S) / vol(H(p, R))``: open floor 0, the truth of
+``softrice.obscurance.hemisphere``'s remap.
 
 Estimator. ``O(p) = (1 / 4 pi) ∫_sphere g(w) dw`` with ``g(w) = (3 / R^3) ∫_0^R 1_S(p + r w)
 r^2 dr`` the occupied share of the thin cone around direction ``w``. Each pixel casts
@@ -503,12 +505,21 @@ def origin_offsets(position: np.ndarray, centre: np.ndarray) -> np.ndarray:
 
 
 def _ray_origins(scene, position, triangle, centre):
-    """Surface points moved eps along the face normal that faces the camera."""
+    """Surface points moved eps along the face normal that faces the camera, and that
+    normal."""
     normals = np.asarray(scene.merged().face_normals, np.float64)[triangle]
     eye = np.asarray(scene.camera.eye, np.float64)
     flip = np.einsum("ij,ij->i", normals, eye - position) < 0.0
     normals[flip] *= -1.0
-    return position + origin_offsets(position, centre)[:, None] * normals
+    return position + origin_offsets(position, centre)[:, None] * normals, normals
+
+
+def _into_hemisphere(d: np.ndarray, normals: np.ndarray, n: int) -> np.ndarray:
+    """(P * n, 3) directions: each of the P pixels' n directions turned to the side of its
+    normal (``w`` with ``w . N < 0`` replaced by ``-w``)."""
+    d = d.reshape(len(normals), n, 3)
+    below = np.einsum("pki,pi->pk", d, normals) < 0.0
+    return np.where(below[..., None], -d, d).reshape(-1, 3)
 
 
 def world_obscurance(
@@ -518,6 +529,7 @@ def world_obscurance(
     *,
     samples: int = 64,
     seed: int = 0,
+    hemisphere: bool = False,
 ) -> np.ndarray:
     """(H, W) float64 world-space obscurance: the share of each sphere inside the solids.
 
@@ -533,6 +545,12 @@ def world_obscurance(
         Rays per pixel, even (opposite pairs), 2 .. ``MAX_SAMPLES``.
     seed : int, optional
         Picks the per-pixel rotations; the same seed gives the same bits.
+    hemisphere : bool, optional
+        The share of the half ball on the side of the surface's normal (the face normal
+        that faces the camera) instead of the whole ball: every ray direction on the other
+        side is turned over, so the pairs become ``samples / 2`` directions counted twice.
+        Open ground gets 0, a flat wall or floor of a solid ``2 O_sphere - 1``
+        (``softrice.obscurance.hemisphere``).
 
     Returns
     -------
@@ -552,8 +570,13 @@ def world_obscurance(
     >>> o = world_obscurance(scene, frame.gbuffer, 0.5, samples=8)
     >>> round(float(np.nanmedian(o)), 3)  # open ground: half of each sphere is below it
     0.5
+    >>> o = world_obscurance(scene, frame.gbuffer, 0.5, samples=8, hemisphere=True)
+    >>> round(float(np.nanmedian(o)), 3)  # the half ball above the ground is empty
+    0.0
     """
     big_r = check_radius(radius)
+    if not isinstance(hemisphere, (bool, np.bool_)):
+        raise ValueError(f"hemisphere must be True or False, got {hemisphere!r}")
     n = _check_samples(samples)
     rng_seed = validation.integer(seed, "seed", 0)
     position, _ = _gbuffer_arrays(gbuffer)
@@ -577,7 +600,9 @@ def world_obscurance(
         rng = np.random.default_rng([rng_seed, chunk])
         turn = _random_rotations(len(idx), rng)
         d = np.einsum("pij,kj->pki", turn, base).reshape(-1, 3)
-        o = _ray_origins(scene, flat_p[idx], flat_t[idx], rays.centre)
+        o, normals = _ray_origins(scene, flat_p[idx], flat_t[idx], rays.centre)
+        if hemisphere:
+            d = _into_hemisphere(d, normals, n)
         g = _march(rays, np.repeat(o, n, axis=0), d, big_r, step)
         out.reshape(-1)[idx] = g.reshape(len(idx), n).mean(axis=1)
     return out
