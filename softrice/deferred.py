@@ -11,8 +11,12 @@ the sushi bar with shadows and obscurance on and off. The debug views of a frame
 colours, shadow-texel density, visibility only, obscurance only, normals, depth) are
 ``Frame.views()`` in ``pipeline.py``; ``softrice render`` writes them all.
 
-Note that a flat, open surface has obscurance 0.5 (half of its sphere is below it), so with
-obscurance on, the ambient term of open ground is ``ambient / 2``.
+A flat, open surface has obscurance 0.5 when the obscurance counts the whole sphere centred on
+it (``render(obscurance_remap="sphere")``, the talk's model): half of it is below the surface
+and the ambient term of open ground is ``ambient / 2``. ``render``'s default remap to the half
+ball above the surface (``softrice.obscurance.hemisphere``) gives open ground 0, so the ambient
+term is dimmed only where something is near; its ``ambient`` default is 0.5 (and ``exposure``
+0.8), ``shade``'s stays 0.25.
 """
 
 from __future__ import annotations

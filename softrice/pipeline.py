@@ -243,6 +243,14 @@ def _obscurance_stage(
 
         progress(f"obscurance: MBVO ({o.obscurance_ramp} ramp), radius {radius:.3g} m")
         result = mbvo(depth, radius, fov, ramp=o.obscurance_ramp)
+    if o.obscurance == "ls" and o.obscurance_blur > 0.0:
+        from softrice.obscurance.bilateral import bilateral_blur
+
+        progress(f"obscurance: bilateral blur, sigma {o.obscurance_blur:g} px")
+        result = bilateral_blur(result, depth, o.obscurance_blur, o.obscurance_blur_depth)
+    from softrice.obscurance.hemisphere import apply_remap
+
+    result = apply_remap(result, o.obscurance_remap)
     timings["obscurance"] = time.perf_counter() - t
     return np.where(mask, result, np.nan).astype(np.float32), radius
 
@@ -287,8 +295,11 @@ def render(
     obscurance_radius: float | None = None,
     obscurance_samples: int = 32,
     obscurance_ramp: str = "continuous",
-    ambient: float = 0.25,
-    exposure: float = 1.0,
+    obscurance_remap: str = "hemisphere",
+    obscurance_blur: float = 0.0,
+    obscurance_blur_depth: float = 0.02,
+    ambient: float = 0.5,
+    exposure: float = 0.8,
     progress: Progress | None = None,
     previous_shadows: CascadeSet | None = None,
 ) -> Frame:

@@ -276,11 +276,26 @@ OPTIONS: tuple[Option, ...] = (
            "behind the depth) or slide (a ramp that jumps at both chord ends; lesson 15 "
            "shows its artefact)", ("obscurance",), choices=("continuous", "slide", "sphere"),
            applies=("obscurance", ("mbvo",))),
+    Option("obscurance_remap", str, "hemisphere", "what counts as occluded: hemisphere (the "
+           "half ball above the surface, clip(2 O - 1, 0, 1) of the centred ball's O: open "
+           "ground is open) or sphere (the talk's ball centred on the surface: open ground "
+           "0.5, the ambient term halved everywhere) (softrice/obscurance/hemisphere.py)",
+           ("obscurance",), choices=("hemisphere", "sphere"),
+           applies=("obscurance", ("ls", "as", "mbvo"))),
+    Option("obscurance_blur", float, 0.0, "depth-aware (bilateral) blur of line sampling's "
+           "noise, sigma in pixels (0 = none; softrice/obscurance/bilateral.py)",
+           ("obscurance",), 0.0, 32.0, applies=("obscurance", ("ls",)), metavar="SIGMA"),
+    Option("obscurance_blur_depth", float, 0.02, "the blur's depth tolerance: neighbours "
+           "whose view depth differs by more than this share of the pixel's count less",
+           ("obscurance",), 0.0, lo_open=True, applies=("obscurance", ("ls",)),
+           metavar="SHARE"),
     # shading
-    Option("ambient", float, 0.25, "strength of the sky light, the term that obscurance "
-           "darkens (0 = sun only)", ("shading",), 0.0, metavar="A"),
-    Option("exposure", float, 1.0, "brightness multiplier applied before sRGB encoding of "
-           "image.png", ("shading",), 0.0, metavar="E"),
+    Option("ambient", float, 0.5, "strength of the sky light, the term that obscurance "
+           "darkens (0 = sun only; half the sun's, so contacts show: benchmarks/RESULTS.md)",
+           ("shading",), 0.0, metavar="A"),
+    Option("exposure", float, 0.8, "brightness multiplier applied before sRGB encoding of "
+           "image.png (0.8 against the brighter sky: benchmarks/RESULTS.md)",
+           ("shading",), 0.0, metavar="E"),
 )  # fmt: skip
 
 #: The table by name.
@@ -410,6 +425,9 @@ class ObscuranceSettings:
     obscurance_radius: float | None
     obscurance_samples: int
     obscurance_ramp: str
+    obscurance_remap: str
+    obscurance_blur: float
+    obscurance_blur_depth: float
     seed: int
 
 

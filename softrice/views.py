@@ -180,14 +180,17 @@ def _visibility_view(frame: Frame) -> View:
 
 
 def _obscurance_view(frame: Frame) -> View:
-    # grey = 1 - obscurance: white where open, mid grey on a flat surface (0.5)
+    # grey = 1 - obscurance: white where open; a flat floor is white (the half ball above
+    # it, obscurance_remap="hemisphere") or mid grey (the centred sphere: 0.5)
+    sphere = frame.settings.get("obscurance_remap") == "sphere"
+    ticks = ((0.0, "0 open"), (0.5, "0.5 flat floor"), (1.0, "1 closed"))
     return View(
         images.depth_to_grey(frame.obscurance, empty=None, lo=0.0, hi=1.0),
-        "obscurance: the fraction of the sphere around the point inside geometry; "
-        "grey = 1 - obscurance"
+        f"obscurance: the fraction of the {'sphere around' if sphere else 'half ball above'} "
+        "the point inside geometry; grey = 1 - obscurance"
         + ("" if frame.settings.get("obscurance") else "; obscurance is off: 0 everywhere"),
         images.depth_to_grey(_samples(0.0, 1.0), empty=None, lo=0.0, hi=1.0),
-        ((0.0, "0 open"), (0.5, "0.5 flat floor"), (1.0, "1 closed")),
+        ticks if sphere else ((0.0, "0 open, flat floor"), (0.5, "0.5"), (1.0, "1 closed")),
         _no_surface(frame, images.BACKGROUND),
     )
 

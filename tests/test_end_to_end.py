@@ -15,6 +15,7 @@ import pytest
 
 import softrice as sr
 from softrice.obscurance.area_sampling import area_sampling
+from softrice.obscurance.hemisphere import hemisphere_remap
 from softrice.obscurance.line_sampling import line_sampling
 from softrice.obscurance.mbvo import mbvo
 from softrice.pipeline import OBSCURANCES, PARTITIONS, PRESETS, SHADOW_FILTERS
@@ -70,8 +71,9 @@ def test_every_combination_renders_a_consistent_frame(partition, shadow_filter, 
     if obscurance is None:
         assert (frame.obscurance[mask] == 0).all()
     else:
-        # a flat open ground is half occupied: most ground pixels are near 0.5
-        assert 0.3 < np.median(frame.obscurance[mask]) < 0.7
+        # a flat open ground is open (render's default obscurance_remap="hemisphere"):
+        # most ground pixels are near 0
+        assert np.median(frame.obscurance[mask]) < 0.1
         # and the buffer is the chosen technique's, with the radius the frame records
         args = (frame.gbuffer.view_depth, frame.settings["obscurance_radius"], SCENE.camera.fov_y)
         direct = {
@@ -79,19 +81,20 @@ def test_every_combination_renders_a_consistent_frame(partition, shadow_filter, 
             "as": lambda: area_sampling(*args),
             "mbvo": lambda: mbvo(*args),
         }[obscurance]()
-        np.testing.assert_array_equal(frame.obscurance, direct)
+        np.testing.assert_array_equal(frame.obscurance, hemisphere_remap(direct))
     # The image agrees with the buffers: colour = albedo * (ambient (1 - O) + sun N.L V).
     g = frame.gbuffer
     n_dot_l = np.clip(np.nan_to_num(g.normal) @ SCENE.light.to_light, 0, None)
     sun = np.asarray(SCENE.light.color) * SCENE.light.intensity
-    light = 0.25 * (1 - frame.obscurance)[..., None] + (n_dot_l * frame.visibility)[..., None] * sun
+    sky = frame.settings["ambient"] * (1 - frame.obscurance)
+    light = sky[..., None] + (n_dot_l * frame.visibility)[..., None] * sun
     np.testing.assert_allclose(frame.image[mask], (g.albedo * light)[mask], rtol=1e-5, atol=1e-6)
     if shadow_filter is not None:
         shadowed, lit = _regions(frame, truth)
         assert shadowed.sum() >= 20 and lit.sum() >= 20
         luminance = frame.image.sum(axis=-1)
         # Every deep-shadow pixel is darker than the median lit pixel of the same albedo;
-        # the ambient term alone is 0.25 of albedo, the sun adds >= 0.2 at these pixels.
+        # the ambient term alone is 0.5 of albedo, the sun adds >= 0.2 at these pixels.
         assert (luminance[shadowed] < np.median(luminance[lit])).mean() > 0.95
 
 

@@ -48,7 +48,8 @@ def test_shading_is_lambert(frame):
     light = sr.builtin_scene("box-on-plane").light
     n_dot_l = np.clip(g.normal @ light.to_light, 0, None)
     sun = np.asarray(light.color) * light.intensity
-    expected = g.albedo * (0.25 + (n_dot_l * frame.visibility)[..., None] * sun)
+    sky = frame.settings["ambient"]  # render's default, no obscurance
+    expected = g.albedo * (sky + (n_dot_l * frame.visibility)[..., None] * sun)
     np.testing.assert_allclose(frame.image[g.mask], expected[g.mask], rtol=1e-5, atol=1e-6)
 
 

@@ -5,7 +5,10 @@
   tables by default, from the seed's mipmaps with ``footprint="mip"``), the seed's ``V_c``
   term, lesson 14;
 * ``mbvo``: moment-based volumetric obscurance, four depth moments and their canonical
-  three-point representation (``softrice.shadows.msm``), lesson 15.
+  three-point representation (``softrice.shadows.msm``), lesson 15;
+* ``hemisphere``: any technique's centred sphere remapped to the half ball above the surface
+  (open ground unoccluded), ``render``'s default;
+* ``bilateral``: a depth-aware blur of line sampling's noise.
 
 ``softrice.reference.exhaustive_obscurance`` is the ground truth they converge to (line
 sampling) or approximate (area sampling, MBVO). Shared conventions: ``_common.py``.

@@ -18,7 +18,8 @@ Conventions all three follow (and the reference in ``softrice.reference``):
 * an empty pixel (NaN view depth) gets obscurance NaN; an empty texel inside a footprint is
   open space (it occupies nothing);
 * samples of the disk that fall outside the screen are dropped (they carry no weight);
-* results are float32 in [0, 1], 0 = open, 0.5 for a flat open surface.
+* results are float32 in [0, 1], 0 = open, 0.5 for a flat open surface (the centred sphere;
+  ``render``'s default ``obscurance_remap="hemisphere"`` maps it to 0: ``hemisphere.py``).
 """
 
 from __future__ import annotations
