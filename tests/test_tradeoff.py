@@ -298,3 +298,24 @@ def test_the_screen_truth_is_scored_against_the_world(swept):
     assert ref["errors"]["world_rmse"] > 0.01  # the depth-buffer model's own error
     for r in rows_of(report, "obscurance"):
         assert math.isfinite(r["errors"]["world_rmse"]), r["technique"]
+
+
+def test_blur_and_hemisphere_rows(swept):
+    _, report = swept
+    blurred, noisy = (
+        one(report, "obscurance", "ls 16 + bilateral 2"),
+        one(report, "obscurance", "ls 16"),
+    )
+    assert blurred["render"]["obscurance_blur"] == 2.0
+    # 16 samples are noisy (RMSE ~0.1); the blur averages about 50 pixels' independent noise
+    assert blurred["errors"]["rmse"] < noisy["errors"]["rmse"]
+    ref = one(report, "obscurance", "exhaustive hemisphere (reference)")
+    assert ref["errors"]["rmse"] == 0 and ref["errors"]["world_rmse"] > 0.01
+    for label in ("ls 64", "as", "mbvo continuous"):
+        row = one(report, "obscurance", f"{label} hemisphere")
+        assert row["render"]["obscurance_remap"] == "hemisphere"
+        assert math.isfinite(row["errors"]["world_rmse"])
+        # the remap doubles a deviation from 1/2 and clips: the screen error grows, by at
+        # most twice the sphere row's worst error
+        sphere = one(report, "obscurance", label)
+        assert row["errors"]["max_abs"] <= 2 * sphere["errors"]["max_abs"] + 1e-6

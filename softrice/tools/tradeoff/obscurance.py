@@ -71,6 +71,20 @@ def world_errors(ao: np.ndarray, world: tuple[np.ndarray, np.ndarray]) -> dict[s
     }
 
 
+def _world_half(view: View, sweep: Sweep, modules: dict) -> tuple[np.ndarray, np.ndarray] | None:
+    """The world truth of the half ball (``hemisphere=True``) at two seeds (cached)."""
+    if not sweep.world_rays:
+        return None
+    if view.world_half is None:
+        _, radius, _ = _obscurance_inputs(view, modules)
+        view.world_half = tuple(
+            reference.world_obscurance(view.scene, view.gbuffer, radius,
+                                       samples=sweep.world_rays, seed=s, hemisphere=True)
+            for s in (101, 202)
+        )  # fmt: skip
+    return view.world_half
+
+
 def _world(view: View, sweep: Sweep, modules: dict) -> tuple[np.ndarray, np.ndarray] | None:
     """The world truth at two seeds (cached on the view), None when switched off."""
     if not sweep.world_rays:
@@ -88,24 +102,62 @@ def _world(view: View, sweep: Sweep, modules: dict) -> tuple[np.ndarray, np.ndar
 
 
 def obscurance_techniques(sweep: Sweep, modules: dict) -> list[tuple[str, dict, dict, Callable]]:
-    """(label, parameters, render kwargs, fn(view_depth, radius, fov) -> AO) per row."""
+    """(label, parameters, render kwargs, fn(view_depth, radius, fov) -> AO) per row; rows
+    with ``params["remap"] == "hemisphere"`` are scored against the remapped truths."""
     out = []
+    sphere = {"obscurance_remap": "sphere"}  # render's default remap is "hemisphere"
     ls = modules.get("line_sampling")
     if ls is not None:
         for n in sweep.ls_samples:
-            out.append((f"ls {n}", {"samples": n}, {"obscurance": "ls", "obscurance_samples": n},
+            out.append((f"ls {n}", {"samples": n},
+                        {"obscurance": "ls", "obscurance_samples": n, **sphere},
                         lambda d, r, f, n=n, seed=0: ls.line_sampling(d, r, f, samples=n,
                                                                       seed=seed)))  # fmt: skip
     area = modules.get("area_sampling")
     if area is not None:
-        out.append(("as", {}, {"obscurance": "as"}, area.area_sampling))
+        out.append(("as", {}, {"obscurance": "as", **sphere}, area.area_sampling))
     mb = modules.get("mbvo")
     if mb is not None:
         for ramp in sweep.mbvo_ramps:
             out.append((f"mbvo {ramp}", {"ramp": ramp},
-                        {"obscurance": "mbvo", "obscurance_ramp": ramp},
+                        {"obscurance": "mbvo", "obscurance_ramp": ramp, **sphere},
                         lambda d, r, f, ramp=ramp: mb.mbvo(d, r, f, ramp=ramp)))  # fmt: skip
-    return out
+    return out + _blur_techniques(sweep, modules) + _hemisphere_techniques(sweep, out)
+
+
+def _blur_techniques(sweep: Sweep, modules: dict) -> list[tuple[str, dict, dict, Callable]]:
+    """Line sampling followed by the depth-aware blur (``obscurance/bilateral.py``)."""
+    ls = modules.get("line_sampling")
+    if ls is None:
+        return []
+    from softrice.obscurance.bilateral import bilateral_blur
+
+    def blurred(n: int, sigma: float) -> Callable:
+        return lambda d, r, f, seed=0: bilateral_blur(
+            ls.line_sampling(d, r, f, samples=n, seed=seed), d, sigma
+        )
+
+    return [(f"ls {n} + bilateral {sigma:g}", {"samples": n, "blur_px": sigma},
+             {"obscurance": "ls", "obscurance_samples": n, "obscurance_blur": sigma,
+              "obscurance_remap": "sphere"}, blurred(n, sigma))
+            for n, sigma in sweep.ls_blurs]  # fmt: skip
+
+
+def _hemisphere_techniques(sweep: Sweep, plain: list) -> list[tuple[str, dict, dict, Callable]]:
+    """ls 64, as and mbvo continuous through ``obscurance_remap="hemisphere"``."""
+    if not sweep.hemisphere_rows:
+        return []
+    from softrice.obscurance.hemisphere import hemisphere_remap
+
+    def remapped(fn: Callable, ls: bool) -> Callable:
+        if ls:
+            return lambda d, r, f, seed=0: hemisphere_remap(fn(d, r, f, seed=seed))
+        return lambda d, r, f: hemisphere_remap(fn(d, r, f))
+
+    return [(f"{label} hemisphere", {**params, "remap": "hemisphere"},
+             {**kwargs, "obscurance_remap": "hemisphere"}, remapped(fn, "samples" in params))
+            for label, params, kwargs, fn in plain
+            if label in ("ls 64", "as", "mbvo continuous")]  # fmt: skip
 
 
 def _over_seeds(fn, d, radius, fov, truth, seeds) -> dict[str, float]:
@@ -145,12 +197,19 @@ def obscurance_family(view: View, sweep: Sweep, progress, notes: list[str]) -> l
         if name not in modules:
             notes.append(f"obscurance: softrice.obscurance.{name} not available")
     d, radius, fov = _obscurance_inputs(view, modules)
-    truth = _exhaustive(view, modules)
+    screen = _exhaustive(view, modules)
     world = _world(view, sweep, modules)
     techniques = obscurance_techniques(sweep, modules)
+    half = any(p.get("remap") == "hemisphere" for _, p, _, _ in techniques)
+    if half:
+        from softrice.obscurance.hemisphere import hemisphere_remap
+
+        screen_half, world_half = hemisphere_remap(screen), _world_half(view, sweep, modules)
     total = len(techniques) + sweep.reps
     rows = []
     for k, (label, params, kwargs, fn) in enumerate(techniques):
+        on_half = params.get("remap") == "hemisphere"
+        truth, world_truth = (screen_half, world_half) if on_half else (screen, world)
         if "samples" in params:
             errors = _over_seeds(fn, d, radius, fov, truth, sweep.ls_seeds)
             params = {**params, "seeds": list(sweep.ls_seeds)}
@@ -158,8 +217,8 @@ def obscurance_family(view: View, sweep: Sweep, progress, notes: list[str]) -> l
         else:
             ao = fn(d, radius, fov)
             errors = obscurance_errors(ao, truth)
-        if world is not None:
-            errors.update(world_errors(ao, world))
+        if world_truth is not None:
+            errors.update(world_errors(ao, world_truth))
         params = {**params, "radius_m": radius}
         rows.append(make_row("obscurance", label, params, errors,
                              render={**kwargs, "obscurance_radius": None}))  # fmt: skip
@@ -175,9 +234,22 @@ def obscurance_family(view: View, sweep: Sweep, progress, notes: list[str]) -> l
         add_times(row, [c["t"] for c in calls])
     again = reference.exhaustive_obscurance(d, radius, fov)  # a second, separate computation
     ref = make_row("obscurance", "exhaustive (reference)", {"radius_m": radius},
-                   obscurance_errors(again, truth), reference=True)  # fmt: skip
+                   obscurance_errors(again, screen), reference=True)  # fmt: skip
     add_times(ref, [c["t"] for c in per_task[-1]])
     rows.append(ref)
+    if half and world_half is not None:  # the remapped model's own error
+        ref_half = make_row(
+            "obscurance",
+            "exhaustive hemisphere (reference)",
+            {"radius_m": radius, "remap": "hemisphere"},
+            {
+                **obscurance_errors(hemisphere_remap(again), screen_half),
+                **world_errors(hemisphere_remap(again), world_half),
+            },
+            reference=True,
+        )
+        ref_half["time_s"], ref_half["reps"] = ref["time_s"], ref["reps"]
+        rows.append(ref_half)  # fmt: skip
     if world is not None:
         ref["errors"].update(world_errors(again, world))  # the model's own error
         notes.append(

@@ -54,6 +54,8 @@ class Sweep:
     ls_samples: tuple[int, ...] = (1, 4, 16, 64, 256, 1000)
     ls_seeds: tuple[int, ...] = (0, 1, 2, 3)  # LS errors: root of the mean MSE over seeds
     mbvo_ramps: tuple[str, ...] = ("continuous", "slide")
+    ls_blurs: tuple[tuple[int, float], ...] = ((16, 1.0), (16, 2.0), (64, 1.0))  # (N, px)
+    hemisphere_rows: bool = True  # ls 64, as, mbvo remapped (obscurance_remap="hemisphere")
     world_rays: int = 16  # rays per pixel of the world obscurance truth (0: skip it)
     depth_ratios: tuple[float, ...] = (1e2, 1e3, 1e4, 1e5, 1e6, 1e7)
     depth_gap: float = 1e-4
@@ -185,6 +187,7 @@ class View:
     exhaustive: np.ndarray | None = None
     exhaustive_s: list[float] = field(default_factory=list)
     world: tuple[np.ndarray, np.ndarray] | None = None  # world truth, two seeds
+    world_half: tuple[np.ndarray, np.ndarray] | None = None  # its hemisphere=True twin
     world_s: float = 0.0
 
     @property
