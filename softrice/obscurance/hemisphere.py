@@ -6,7 +6,9 @@ a ball of radius ``R`` *centred* on the surface point. The talk keeps that spher
 ``O = 1/2``, so the ambient term ``ambient (1 - O)`` of open ground is halved and most of
 what obscurance does to an image is a global dimming. Later ambient occlusion counts only the
 half ball on the side of the surface normal (the hemisphere above the tangent plane); open
-ground is then unoccluded.
+ground is then unoccluded (the hemisphere of Zhukov, Iones and Kronin's obscurances,
+Eurographics Rendering Workshop 1998, and of screen-space AO since, e.g. Bavoil, Sainz and
+Dimitrov's horizon-based AO, SIGGRAPH 2008 talks).
 
 The depth-buffer techniques have no normal, but they need none for a remap. Where the half
 ball below the tangent plane is solid (a point on the surface of a solid thicker than
@@ -63,8 +65,19 @@ def hemisphere_remap(obscurance: ArrayLike) -> np.ndarray:
 
 
 def apply_remap(obscurance: ArrayLike, remap: str) -> np.ndarray:
-    """``obscurance`` as ``remap`` asks: ``"sphere"`` unchanged (float32), ``"hemisphere"``
-    through :func:`hemisphere_remap`.
+    """``obscurance`` as ``remap`` asks (``render``'s ``obscurance_remap``).
+
+    Parameters
+    ----------
+    obscurance : array_like
+        Obscurance of the centred ball in [0, 1] (NaN = empty).
+    remap : {"sphere", "hemisphere"}
+        ``"sphere"``: unchanged (float32); ``"hemisphere"``: :func:`hemisphere_remap`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Same shape, float32.
 
     Examples
     --------
