@@ -11,8 +11,11 @@ Deferred Shading", JCGT 2013) stores only which triangle each pixel sees and whe
 
 The barycentrics are perspective-correct (see ``raster.py``), so interpolating world
 positions gives the exact point on the triangle seen through the pixel. Normals are
-two-sided: they are flipped to face the camera, so a plane seen from below is lit from
-below. Lesson 02 (``lessons/02_visibility_buffer.py``) builds this step by step.
+two-sided: the face (geometric) normal decides which side the camera sees, and the normal
+is flipped to that side, so a plane seen from below is lit from below. At the silhouette of
+a coarse smooth mesh the interpolated normal can face away from the camera while its face
+does not; it is then turned until it just faces the camera (``GRAZING``), never into the
+face. Lesson 02 (``lessons/02_visibility_buffer.py``) builds this step by step.
 """
 
 from __future__ import annotations
@@ -27,6 +30,10 @@ from softrice.raster import RasterResult
 
 if TYPE_CHECKING:
     from softrice.scene import MergedGeometry
+
+#: cos of the angle between a bent silhouette normal and the view ray (``_bend_toward_eye``):
+#: just inside the camera's hemisphere, so float32 rounding keeps it there.
+GRAZING = 1e-3
 
 
 @dataclass
@@ -144,6 +151,51 @@ def build_gbuffer(
     if raster.bary is None:
         raise ValueError("raster must carry barycentrics: rasterize(..., bary=True)")
     triangle, depth = _sample0(raster)
+    return gbuffer_at(triangle, raster.bary, depth, geometry, view, eye)
+
+
+def gbuffer_at(
+    triangle: np.ndarray,
+    bary: np.ndarray,
+    depth: np.ndarray,
+    geometry: MergedGeometry,
+    view: np.ndarray,
+    eye: np.ndarray | None = None,
+) -> GBuffer:
+    """A G-buffer of any surface points given by triangle and barycentrics.
+
+    :func:`build_gbuffer` calls it with the pixel centres of a visibility buffer; the
+    anti-aliased resolve (``softrice/antialias.py``) with the MSAA samples of edge pixels.
+
+    Parameters
+    ----------
+    triangle : numpy.ndarray
+        (H, W) int face index into ``geometry.faces``, -1 where empty.
+    bary : numpy.ndarray
+        (H, W, 3) perspective-correct barycentrics of the points on their triangles.
+    depth : numpy.ndarray
+        (H, W) window depth of the points (kept as the G-buffer's ``depth``).
+    geometry, view, eye
+        As in :func:`build_gbuffer`.
+
+    Returns
+    -------
+    GBuffer
+        The points' attributes, shape (H, W).
+
+    Examples
+    --------
+    The centroid of the first face of a 10 m plane (its corners at y = 0), seen from above:
+
+    >>> from softrice.scene import merge_meshes
+    >>> from softrice.scenes.primitives import plane
+    >>> geometry = merge_meshes([plane(10.0)])
+    >>> view = np.eye(4); view[1, 3] = -2.0  # the camera at (0, 2, 0)
+    >>> g = gbuffer_at(np.zeros((1, 1), np.int32), np.full((1, 1, 3), 1 / 3, np.float32),
+    ...                np.full((1, 1), 0.5, np.float32), geometry, view)
+    >>> (g.normal[0, 0] + 0.0).tolist(), float(g.position[0, 0, 1])
+    ([0.0, 1.0, 0.0], 0.0)
+    """
     height, width = triangle.shape
     view = np.ascontiguousarray(view, dtype=np.float64)
     eye = np.linalg.inv(view)[:3, 3] if eye is None else np.asarray(eye, dtype=np.float64)
@@ -153,7 +205,8 @@ def build_gbuffer(
     view_depth = np.empty((height, width), np.float32)
     mesh = np.empty((height, width), np.int32)
     _interpolate(
-        np.ascontiguousarray(triangle, dtype=np.int32), raster.bary,
+        np.ascontiguousarray(triangle, dtype=np.int32),
+        np.ascontiguousarray(bary, dtype=np.float32),
         np.ascontiguousarray(geometry.positions, dtype=np.float64),
         np.ascontiguousarray(geometry.faces, dtype=np.int64),
         np.ascontiguousarray(geometry.face_normals, dtype=np.float64),
@@ -204,14 +257,42 @@ def _interpolate(
                 if length > 1e-12:  # opposite normals can cancel: keep the face normal
                     for c in range(3):
                         n[c] = ns[c] / length
-            # two-sided surfaces: the normal of the side the camera sees
-            facing = sum([n[c] * (eye[c] - p[c]) for c in range(3)])
+            # two-sided surfaces: the face (geometric) normal decides which side the camera
+            # sees, the interpolated normal would flip at silhouettes
+            facing = sum([face_normals[t, c] * (eye[c] - p[c]) for c in range(3)])
             sign = -1.0 if facing < 0.0 else 1.0
+            for c in range(3):
+                n[c] *= sign
+            if smooth[t]:
+                _bend_toward_eye(n, p, eye, sign, face_normals[t])
             k = face_mesh[t]
             for c in range(3):
                 position[row, col, c] = p[c]
-                normal[row, col, c] = sign * n[c]
+                normal[row, col, c] = n[c]
                 albedo[row, col, c] = mesh_albedo[k, c]
             view_depth[row, col] = -(view[2, 0] * p[0] + view[2, 1] * p[1] + view[2, 2] * p[2]
                                      + view[2, 3])  # fmt: skip
             mesh[row, col] = k
+
+
+@njit(cache=True)
+def _bend_toward_eye(n, p, eye, sign, face_normal):
+    """A smooth normal that faces away from the eye (a coarse silhouette) is turned until it
+    just faces it, ``n - (n . v) v + GRAZING v`` normalised (v toward the eye): the nearest
+    normal that is seen; where that vanishes, the face normal."""
+    v = np.empty(3)
+    for c in range(3):
+        v[c] = eye[c] - p[c]
+    length = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    if length <= 0.0:
+        return
+    for c in range(3):
+        v[c] /= length
+    n_dot_v = n[0] * v[0] + n[1] * v[1] + n[2] * v[2]
+    if n_dot_v >= 0.0:
+        return
+    for c in range(3):
+        n[c] += (GRAZING - n_dot_v) * v[c]
+    length = np.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
+    for c in range(3):
+        n[c] = n[c] / length if length > 1e-6 else sign * face_normal[c]

@@ -98,3 +98,37 @@ def test_msaa_gbuffer_is_sample_zero():
     g = _gbuffer(scene, samples=4)
     assert g.position.shape == (64, 96, 3) and g.depth.shape == (64, 96)
     assert g.mask.sum() > 1000
+
+
+def test_silhouette_normals_follow_the_face_not_the_interpolated_normal():
+    # a coarse sphere: at its silhouette the interpolated vertex normals turn away from the
+    # camera while the faces seen still face it
+    ball = primitives.sphere(radius=1.0, subdivisions=1)
+    camera = sr.Camera.look_at((0.3, 0.5, 3.0), (0, 0, 0), fov_y=50.0, near=0.5, far=10.0)
+    scene = sr.Scene(meshes=[ball], camera=camera, light=sr.DirectionalLight((0, -1, 0)))
+    geometry = scene.merged()
+    clip = to_clip(geometry.positions, camera.view_projection(1.0))
+    raster = sr.rasterize(clip, geometry.faces, 151, 151)
+    g = build_gbuffer(raster, geometry, camera.view, eye=camera.position)
+    mask = g.mask
+    p = g.position[mask].astype(np.float64)
+    to_eye = camera.position - p
+    to_eye /= np.linalg.norm(to_eye, axis=1, keepdims=True)
+    face = geometry.face_normals[g.triangle[mask]]
+    assert np.all(np.sum(face * to_eye, axis=1) > 0)  # a closed mesh: we see front faces
+    # the reference: the interpolated vertex normal, in float64 from the barycentrics
+    corners = geometry.faces[g.triangle[mask]]
+    smooth = np.einsum("kc,kcd->kd", raster.bary[mask], geometry.vertex_normals[corners])
+    smooth /= np.linalg.norm(smooth, axis=1, keepdims=True)
+    cos_eye = np.sum(smooth * to_eye, axis=1)
+    away = cos_eye < 0
+    assert away.sum() > 20  # the case exists: smooth normals facing away from the eye
+    n = g.normal[mask].astype(np.float64)
+    assert np.all(np.sum(n * face, axis=1) > 0)  # never into the visible face
+    assert np.all(np.sum(n * to_eye, axis=1) >= 0)  # never away from the camera
+    seen = cos_eye > 1e-3
+    np.testing.assert_allclose(n[seen], smooth[seen], atol=2e-5)  # the smooth normal
+    # where it faced away: turned toward the eye, in the plane of n and the view ray
+    np.testing.assert_allclose(np.sum(n[away] * to_eye[away], axis=1), 1e-3, atol=1e-4)
+    plane = np.cross(smooth[away], to_eye[away])
+    assert np.abs(np.sum(n[away] * plane, axis=1)).max() < 1e-4
