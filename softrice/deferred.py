@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from softrice.gbuffer import GBuffer
-from softrice.images import linear_to_srgb
+from softrice.images import linear_to_srgb, srgb_to_linear
 from softrice.scene import DirectionalLight
 
 
@@ -94,8 +94,13 @@ def to_display(
     image: np.ndarray,
     exposure: float = 1.0,
     background: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    coverage: np.ndarray | None = None,
 ) -> np.ndarray:
     """Exposure, clamp and sRGB encoding of a linear image; NaN pixels get ``background``.
+
+    With ``coverage`` (an anti-aliased frame, ``softrice/antialias.py``) the image is
+    premultiplied by it, and the background is blended in linear light with weight
+    ``1 - coverage`` before the encoding.
 
     Parameters
     ----------
@@ -105,6 +110,8 @@ def to_display(
         Factor applied before clamping to [0, 1].
     background : tuple of float, optional
         Display colour (sRGB, [0, 1]) of empty pixels.
+    coverage : numpy.ndarray or None, optional
+        (H, W) share of each pixel covered by surfaces (None: 1 where not NaN).
 
     Returns
     -------
@@ -122,9 +129,20 @@ def to_display(
     >>> image = np.array([[[0.0] * 3, [0.5] * 3, [np.nan] * 3]])
     >>> to_display(image, background=(1.0, 1.0, 1.0))[0, :, 0].round(4).tolist()
     [0.0, 0.7354, 1.0]
+
+    A black surface over half of a pixel on a white background gives linear 0.5:
+
+    >>> half = to_display(np.zeros((1, 1, 3)), background=(1.0, 1.0, 1.0),
+    ...                   coverage=np.array([[0.5]]))
+    >>> half[0, 0].round(4).tolist()
+    [0.7354, 0.7354, 0.7354]
     """
     out = np.clip(np.asarray(image, dtype=np.float32) * exposure, 0.0, 1.0)
     empty = np.isnan(out).any(axis=-1)
-    out = linear_to_srgb(np.nan_to_num(out))
+    out = np.nan_to_num(out)
+    if coverage is not None:
+        rest = (1.0 - np.asarray(coverage, np.float32))[..., None]
+        out = np.clip(out + rest * srgb_to_linear(np.asarray(background, np.float32)), 0, 1)
+    out = linear_to_srgb(out)
     out[empty] = background
     return out

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from softrice import views
+from softrice import antialias, views
 from softrice.deferred import shade
 from softrice.gbuffer import GBuffer, build_gbuffer
 from softrice.raster import RasterResult, rasterize, validate_size
@@ -60,7 +60,12 @@ class Frame:
     cascade (H, W) int8 cascade index (-1 where empty or without shadow maps);
     timings: stage name -> seconds; settings: the scene's name and the checked options
     (``softrice.settings.Settings.record``, what ``frame.json`` keeps); raster: the
-    camera's visibility buffer; shadows: the cascades and their maps (None without).
+    camera's visibility buffer (with ``samples > 1`` the MSAA one: ids per sample, no
+    barycentrics); shadows: the cascades and their maps (None without);
+    coverage: with ``samples > 1``, (H, W) float32 share of each pixel's samples that see a
+    surface (``image`` is then the box-resolved colour premultiplied by it,
+    ``softrice/antialias.py``), None with one sample. Every other buffer is the pixel
+    centres'.
     """
 
     image: np.ndarray
@@ -72,6 +77,7 @@ class Frame:
     settings: dict[str, object]
     raster: RasterResult = field(repr=False)
     shadows: CascadeSet | None = field(default=None, repr=False)
+    coverage: np.ndarray | None = field(default=None, repr=False)
 
     def views(self) -> dict[str, np.ndarray]:
         """Display images (float RGB in [0, 1]) of the image and every buffer, by file stem.
@@ -345,8 +351,14 @@ def render(
     camera = scene.camera
     progress(f"raster: {geometry.triangle_count:,} triangles at {width}x{height}")
     clip = to_clip(geometry.positions, camera.view_projection(width / height))
-    raster = rasterize(clip, geometry.faces, width, height, samples=samples, threads=r.threads)
+    raster = rasterize(clip, geometry.faces, width, height, threads=r.threads)
     timings["raster"] = time.perf_counter() - t
+    msaa = None
+    if samples > 1:  # the samples' coverage; the pixel centres stay those of one sample
+        t = time.perf_counter()
+        msaa = rasterize(clip, geometry.faces, width, height, samples=samples, bary=False,
+                         threads=r.threads)  # fmt: skip
+        timings["raster_msaa"] = time.perf_counter() - t
 
     t = time.perf_counter()
     progress("gbuffer")
@@ -363,8 +375,18 @@ def render(
     image = shade(gbuffer, scene.light, visibility, obscurance_buf, ambient=s.shading.ambient)
     timings["shading"] = time.perf_counter() - t
     settings = {"scene": scene.name, **s.record(), "obscurance_radius": radius}
-    return Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings, raster,
-                 shadows)  # fmt: skip
+    frame = Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings,
+                  raster, shadows)  # fmt: skip
+    if msaa is not None:  # the edge fragments shaded and box-resolved (antialias.py)
+        t = time.perf_counter()
+        progress(f"antialias: shading the edge fragments of {samples} samples")
+        lookup = lookup_options(s.shadows, s.moments) if shadows is not None else None
+        frame.image, frame.coverage = antialias.resolve_frame(
+            frame, scene, clip, msaa.triangle, lookup, ambient=s.shading.ambient
+        )
+        frame.raster = msaa
+        timings["antialias"] = time.perf_counter() - t
+    return frame
 
 
 #: The keywords of ``render`` that are table rows (all but scene, bias, progress and

@@ -184,8 +184,9 @@ OPTIONS: tuple[Option, ...] = (
            metavar="W"),
     Option("height", int, 720, "image height in pixels", ("raster",), 1, MAX_DIMENSION,
            metavar="H"),
-    Option("samples", int, 1, "MSAA samples per pixel of the camera view; the G-buffer uses "
-           "sample 0, so this only smooths triangle coverage", ("raster",),
+    Option("samples", int, 1, "MSAA samples per pixel of the camera view: edges are "
+           "anti-aliased (each triangle shaded once per pixel, box-resolved); the buffers "
+           "stay the pixel centres'", ("raster",),
            choices=(1, 2, 4, 8)),
     Option("threads", int, None, "Numba threads; the result is the same for any count",
            ("raster",), 1, auto="all cores", metavar="N", recorded=False),

@@ -277,7 +277,8 @@ def cascade_to_rgb(cascade: np.ndarray) -> np.ndarray:
 def display_image(frame) -> np.ndarray:
     """The frame's shaded image for display: float RGB in [0, 1] at its exposure, sRGB."""
     exposure = float(frame.settings.get("exposure", 1.0))
-    return to_display(frame.image, exposure, background=images.BACKGROUND)
+    coverage = getattr(frame, "coverage", None)
+    return to_display(frame.image, exposure, background=images.BACKGROUND, coverage=coverage)
 
 
 def frame_views(frame: Frame) -> dict[str, View]:
