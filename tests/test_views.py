@@ -187,3 +187,15 @@ def test_cascade_to_rgb_rejects_floats():
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_saved_contact_sheet_of_a_small_render_is_sized_by_the_camera(tmp_path):
+    # shadow maps far larger than the image: the sheet must not grow to their size
+    frame = sr.render(sr.builtin_scene("box-on-plane"), 320, 180, cascades=2, shadow_size=1024,
+                      shadow_filter="hard")  # fmt: skip
+    frame.save(tmp_path)
+    sheet = iio.imread(tmp_path / "contact_sheet.png")
+    n = len(views.frame_views(frame))
+    rows = -(-n // 4)
+    assert sheet.shape[1] == 4 * 320 + 5 * 6  # four camera-sized tiles and the padding
+    assert sheet.shape[0] < rows * 2 * 180  # no tile taller than twice the camera image
