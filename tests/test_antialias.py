@@ -150,7 +150,8 @@ def test_display_blends_the_background_by_coverage():
     assert empty.any() and np.all(shown[empty] == bg)
     # linear light: shown = surface * coverage + background * (1 - coverage)
     lin = sr.images.srgb_to_linear(shown.astype(np.float64))
-    colour = _render(scene, 1).image[H - 1, W // 2]
+    exposure = float(frame.settings["exposure"])
+    colour = _render(scene, 1).image[H - 1, W // 2] * exposure
     c = frame.coverage[..., None]
     expected = colour * c + sr.images.srgb_to_linear(bg.astype(np.float64)) * (1 - c)
     np.testing.assert_allclose(lin, expected, atol=2e-3)
