@@ -6,15 +6,18 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from softrice.shadows.splits import (
     MAX_CASCADES,
+    MAX_ITERATIONS,
+    kmeans_cost,
     log_splits,
     partition_index,
     practical_splits,
     sdsm_adaptive_splits,
+    sdsm_kmeans_splits,
     sdsm_log_splits,
     uniform_splits,
 )
@@ -348,3 +351,185 @@ def test_partition_index_agrees_with_the_intervals(m, lam, t):
 def test_partition_index_rejects_bad_splits(splits):
     with pytest.raises(ValueError, match="splits"):
         partition_index(np.ones(3), splits)
+
+
+# ---------------------------------------------------------------------------------------------
+# SDSM k-means: against the exact 1-D optimum (dynamic programme over the sorted samples)
+
+
+def optimal_kmeans_cost(x: np.ndarray, k: int) -> float:
+    """The least sum of squared deviations of ``x`` split into at most ``k`` clusters.
+
+    Optimal 1-D clusters are runs of the sorted values, so ``best[j][i]`` (the first ``i``
+    sorted values in ``j`` runs) = min over the last run's start ``a`` of
+    ``best[j - 1][a] + cost(a, i)``, each run's cost summed exactly with math.fsum.
+    """
+    v = sorted(float(t) for t in x)
+    n = len(v)
+
+    def cost(a: int, b: int) -> float:
+        mean = math.fsum(v[a:b]) / (b - a)
+        return math.fsum((t - mean) ** 2 for t in v[a:b])
+
+    best = [[math.inf] * (n + 1) for _ in range(k + 1)]
+    best[0][0] = 0.0
+    for j in range(1, k + 1):
+        for i in range(1, n + 1):
+            best[j][i] = min(best[j - 1][a] + cost(a, i) for a in range(i))
+    return min(best[j][n] for j in range(1, k + 1))
+
+
+def brute_force_kmeans_cost(x: np.ndarray, k: int) -> float:
+    """The same optimum by trying every assignment of the values to k labels (tiny n)."""
+    import itertools
+
+    best = math.inf
+    for labels in itertools.product(range(k), repeat=len(x)):
+        total = 0.0
+        for c in set(labels):
+            members = [float(t) for t, lab in zip(x, labels, strict=True) if lab == c]
+            mean = math.fsum(members) / len(members)
+            total += math.fsum((t - mean) ** 2 for t in members)
+        best = min(best, total)
+    return best
+
+
+def kmeans_labels(z: np.ndarray, splits: np.ndarray) -> np.ndarray:
+    return partition_index(z, splits).astype(np.int64)
+
+
+def test_the_dynamic_programme_is_the_brute_force_optimum():
+    rng = np.random.default_rng(3)
+    for n, k in [(1, 1), (3, 2), (5, 3), (6, 2), (7, 3)]:
+        x = rng.normal(size=n)
+        assert optimal_kmeans_cost(x, k) == pytest.approx(brute_force_kmeans_cost(x, k),
+                                                          rel=1e-12, abs=1e-12)  # fmt: skip
+
+
+def test_kmeans_by_hand_two_clusters_of_log_depth():
+    # log depths 0, 1 and 10, 11: the clusters {0, 1} and {10, 11}, cut at e^10
+    z = np.exp([0.0, 1.0, 10.0, 11.0])
+    s = sdsm_kmeans_splits(z, 2)
+    assert s.splits.tolist() == [z[0], z[2], z[3]] and s.counts.tolist() == [2, 2]
+    assert kmeans_cost(np.log(z), kmeans_labels(z, s.splits)) == pytest.approx(1.0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 13),
+    m=st.integers(1, 5),
+    spread=st.sampled_from([0.1, 1.0, 4.0]),
+)
+def test_kmeans_lies_between_the_optimum_and_its_start(seed, n, m, spread):
+    rng = np.random.default_rng(seed)
+    z = np.exp(rng.normal(scale=spread, size=n)) * 3.0
+    x = np.log(z)
+    s = sdsm_kmeans_splits(z, m)
+    labels = kmeans_labels(z, s.splits)
+    assert np.all(labels >= 0) and np.array_equal(np.bincount(labels), s.counts)
+    assert np.all(np.diff(s.splits) > 0) and s.splits[0] == z.min() and s.cascades <= m
+    cost = kmeans_cost(x, labels)
+    start = sdsm_kmeans_splits(z, m, iterations=0).splits
+    assert cost >= optimal_kmeans_cost(x, m) * (1 - 1e-9) - 1e-12
+    assert cost <= kmeans_cost(x, kmeans_labels(z, start)) * (1 + 1e-9) + 1e-12
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(2, 5), sizes=st.integers(1, 7))
+def test_kmeans_finds_the_optimum_of_separated_groups(seed, m, sizes):
+    # m groups of odd sizes, each 0.2 wide in log depth, 6 apart: the optimum is the groups
+    rng = np.random.default_rng(seed)
+    counts = 2 * rng.integers(0, sizes, size=m) + 1
+    groups = [6.0 * g + rng.uniform(0, 0.2, size=c) for g, c in enumerate(counts)]
+    x = np.concatenate(groups)
+    z = np.exp(rng.permutation(x))
+    s = sdsm_kmeans_splits(z, m)
+    assert s.counts.tolist() == counts.tolist()
+    assert s.splits[:-1].tolist() == [float(np.exp(g).min()) for g in groups]
+    cost = kmeans_cost(np.log(z), kmeans_labels(z, s.splits))
+    assert cost == pytest.approx(optimal_kmeans_cost(np.log(z), m), rel=1e-9, abs=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 301), m=st.integers(1, 8))
+def test_converged_kmeans_is_a_lloyd_fixed_point(seed, n, m):
+    # every sample is nearest (in log depth) to its own cluster's mean
+    rng = np.random.default_rng(seed)
+    z = np.exp(np.concatenate([rng.normal(0, 0.3, n // 2), rng.normal(2, 0.8, n - n // 2)]))
+    s = sdsm_kmeans_splits(z, m, iterations=MAX_ITERATIONS)
+    x, labels = np.log(z), kmeans_labels(z, s.splits)
+    means = np.array([x[labels == c].mean() for c in range(s.cascades)])
+    distance = np.abs(x[:, None] - means[None, :])
+    own = distance[np.arange(x.size), labels]
+    assert np.all(own <= distance.min(axis=1) + 1e-12)
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 13), m=st.integers(1, 5))
+def test_the_histogram_start_is_the_optimum_when_every_sample_has_its_own_bin(seed, n, m):
+    rng = np.random.default_rng(seed)
+    x = np.sort(rng.uniform(0.0, 3.0, size=n))
+    bins = 1024
+    bin_of = np.floor((x - x[0]) * bins / max(x[-1] - x[0], 1e-300))
+    assume(np.unique(np.minimum(bin_of, bins - 1)).size == n)
+    z = np.exp(x)
+    s = sdsm_kmeans_splits(z, m, iterations=0, bins=bins)
+    cost = kmeans_cost(np.log(z), kmeans_labels(z, s.splits))
+    assert cost == pytest.approx(optimal_kmeans_cost(np.log(z), m), rel=1e-9, abs=1e-12)
+    assert s.cascades == min(m, n)
+
+
+def lloyd_from_log_splits(z: np.ndarray, m: int, iterations: int = 100) -> np.ndarray:
+    """Plain Lloyd from the log splits' clusters (empty clusters stay empty): the labels."""
+    x = np.log(z)
+    edges = np.linspace(x.min(), x.max(), m + 1)
+    labels = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, m - 1)
+    for _ in range(iterations):
+        centres = np.array([x[labels == c].mean() for c in np.unique(labels)])
+        labels = np.argmin(np.abs(x[:, None] - centres[None, :]), axis=1)
+    return labels
+
+
+def test_kmeans_reaches_the_optimum_where_lloyd_from_log_splits_keeps_an_empty_cluster():
+    # one sample at log depth 0 and 201 in [5, 6]: the log splits 2 and 4 leave the middle
+    # cluster empty, so plain Lloyd ends with 2 clusters; the optimum splits the far group
+    x = np.concatenate([[0.0], np.linspace(5.0, 6.0, 201)])
+    z = np.exp(x)
+    optimum = optimal_kmeans_cost(x, 3)
+    plain = kmeans_cost(x, lloyd_from_log_splits(z, 3))
+    ours = kmeans_cost(x, kmeans_labels(z, sdsm_kmeans_splits(z, 3).splits))
+    assert plain > 2.0 * optimum
+    assert ours == pytest.approx(optimum, rel=1e-9)
+
+
+def test_kmeans_moves_splits_toward_the_clusters_of_the_samples():
+    # a lone far sample: the adaptive start shares its cascade, k-means gives it its own
+    z = np.array([2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 1000.0])
+    assert sdsm_adaptive_splits(z, 3).counts.tolist() == [3, 3, 2]
+    assert sdsm_kmeans_splits(z, 3).counts.tolist() == [3, 4, 1]
+
+
+def test_kmeans_single_depth_and_nan_pixels():
+    s = sdsm_kmeans_splits([np.nan, 4.0, 4.0, -1.0], 3)
+    assert s.cascades == 1 and s.counts.tolist() == [2] and s.splits[0] == 4.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"m": 0}, "m \\(the number of cascades\\)"),
+        ({"iterations": -1}, "iterations"),
+        ({"iterations": 2.5}, "iterations"),
+        ({"bins": 0}, "bins"),
+    ],
+)
+def test_kmeans_rejects_bad_input(kwargs, match):
+    args = {"sample_depths": [1.0, 2.0], "m": 2, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        sdsm_kmeans_splits(**args)
+
+
+def test_kmeans_rejects_an_empty_frame():
+    with pytest.raises(ValueError, match="sample_depths"):
+        sdsm_kmeans_splits([np.nan], 2)

@@ -19,6 +19,9 @@ first reduces the depth buffer to the range the visible samples really occupy,
 - :func:`sdsm_adaptive_splits`: from a histogram of the sample depths, in log depth, so that
   empty depth ranges get no cascade (the paper's and Intel's "adaptive" schemes; softrice's
   reading is documented on the function).
+- :func:`sdsm_kmeans_splits`: k-means clustering of the samples' log depths (the paper's
+  third scheme): a few Lloyd iterations from the log splits' clusters, each cascade one
+  cluster.
 
 :func:`partition_index` assigns every pixel its cascade. Lesson 05 (``lessons/05_pssm.py``)
 plots the PSSM schemes side by side; lesson 06 (``lessons/06_sdsm_reduction.py``) the SDSM ones.
@@ -43,6 +46,10 @@ from softrice import validation
 MAX_CASCADES = 16
 MAX_BINS = 1 << 20
 BALANCES = ("depth", "samples")
+#: Lloyd iterations of :func:`sdsm_kmeans_splits` unless told otherwise.
+KMEANS_ITERATIONS = 8
+MAX_ITERATIONS = 1000
+MAX_KMEANS_BINS = 1024  # the start's dynamic programme holds (bins + 1)^2 run costs
 
 
 # ---------------------------------------------------------------------------------------------
@@ -379,6 +386,178 @@ def sdsm_adaptive_splits(
     np.minimum.at(lowest, idx, z)
     starts = _cascade_starts(counts, m, balance)
     return _adaptive(np.append(lowest[starts], z_max), np.add.reduceat(counts, starts))
+
+
+def _nearest_centre(x: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Cluster of each value: the nearest of the sorted, distinct ``centres`` (ties go up).
+
+    In one dimension the nearest centre changes at the midpoints between neighbours, so a
+    sorted search of the midpoints assigns every value.
+    """
+    return np.searchsorted(0.5 * (centres[1:] + centres[:-1]), x, side="right")
+
+
+def _histogram_optimum(z: np.ndarray, x: np.ndarray, m: int, bins: int) -> np.ndarray:
+    """Cluster of each sample in the least-squares partition of ``x`` cut at histogram bins.
+
+    The populated log-depth bins are grouped into at most ``m`` runs minimising the summed
+    squared deviation of the samples' ``x`` from their run's mean: a dynamic programme over
+    the runs' last bins, each run's cost from prefix sums of ``1, x, x^2``.
+    """
+    idx = _log_depth_bins(z, bins)
+    populated, idx = np.unique(idx, return_inverse=True)
+    p = populated.size
+    xc = x - x.mean()  # centred, so the prefix sums do not cancel
+    prefix = [np.concatenate([[0.0], np.cumsum(np.bincount(idx, weights=v, minlength=p))])
+              for v in (np.ones_like(xc), xc, xc * xc)]  # fmt: skip
+    n, s1, s2 = (q[None, :] - q[:, None] for q in prefix)  # run of bins [a, i): [a, i]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cost = np.where(n > 0, s2 - s1 * s1 / n, np.inf)
+    best = np.full(p + 1, np.inf)
+    best[0] = 0.0
+    starts = []
+    for _ in range(min(m, p)):
+        total = best[:, None] + cost
+        starts.append(np.argmin(total, axis=0))
+        best = total[starts[-1], np.arange(p + 1)]
+    bounds = [p]  # backtrack: p, then the first bin of the last run, ..., 0
+    for start in reversed(starts):
+        bounds.append(int(start[bounds[-1]]))
+    run_starts = np.array(bounds[::-1][1:-1], dtype=np.int64)  # first bins of runs 1..k-1
+    return np.searchsorted(run_starts, idx, side="right")
+
+
+def _lloyd_centres(x: np.ndarray, labels: np.ndarray, m: int) -> np.ndarray:
+    """Sorted centres for the next assignment: the mean of every non-empty cluster, plus, while
+    fewer than ``m``, new centres at the samples farthest from their own cluster's mean."""
+    k = int(labels.max()) + 1
+    counts = np.bincount(labels, minlength=k)
+    means = np.bincount(labels, weights=x, minlength=k) / np.maximum(counts, 1)
+    centres = means[counts > 0]
+    if centres.size < m:
+        # the farthest samples first; distinct values only, so no centre is repeated
+        order = np.argsort(-np.abs(x - means[labels]), kind="stable")
+        extra = [v for v in dict.fromkeys(x[order].tolist()) if v not in set(centres.tolist())]
+        centres = np.concatenate([centres, extra[: m - centres.size]])
+    return np.sort(centres)
+
+
+def kmeans_cost(log_depths: ArrayLike, labels: ArrayLike) -> float:
+    """The k-means objective: squared distance of every value to its cluster's mean, summed.
+
+    Parameters
+    ----------
+    log_depths : array_like
+        (N,) values (log view depths for :func:`sdsm_kmeans_splits`).
+    labels : array_like
+        (N,) int cluster of every value, 0 to k - 1.
+
+    Returns
+    -------
+    float
+        ``sum_i (x_i - mean of x over i's cluster)^2``.
+
+    Examples
+    --------
+    >>> kmeans_cost([0.0, 2.0, 10.0], [0, 0, 1])
+    2.0
+    """
+    x = np.asarray(log_depths, dtype=np.float64).ravel()
+    c = np.asarray(labels, dtype=np.int64).ravel()
+    k = int(c.max()) + 1 if c.size else 0
+    counts = np.bincount(c, minlength=k)
+    means = np.bincount(c, weights=x, minlength=k) / np.maximum(counts, 1)
+    return float(np.sum((x - means[c]) ** 2))
+
+
+def sdsm_kmeans_splits(
+    sample_depths: ArrayLike, m: int, iterations: int = KMEANS_ITERATIONS, bins: int = 256
+) -> AdaptiveSplits:
+    """SDSM splits from k-means clustering of the samples' log depths, one cascade a cluster.
+
+    The finite, positive entries of ``sample_depths`` are clustered in ``x = log z``, where
+    equal steps are equal depth ratios (equal perspective aliasing, as in
+    :func:`sdsm_log_splits`), minimising the k-means objective ``sum (x - mu_c(x))^2``
+    (:func:`kmeans_cost`; ``mu_c`` the mean of ``x`` over the sample's cluster). The start
+    is that objective's exact minimum over partitions cut at the edges of a ``bins``-bin
+    log-depth histogram (a dynamic programme over the populated bins, ``O(m bins^2)``).
+    Lloyd's iterations then refine the cuts to single samples: (1) every sample takes the
+    nearest centre, i.e. ``x`` is cut at the midpoints ``(mu_i + mu_{i+1}) / 2``; (2) each
+    centre moves to the mean of its samples; until no sample changes cluster or
+    ``iterations`` are done. A cluster missing from the start (fewer than ``m`` populated
+    bins) is seeded at the sample farthest from its own cluster's mean. No step raises the
+    objective, so the result is never worse than its start. (softrice's reading: started
+    from the log splits' clusters, Lloyd's method cannot fill a cluster the log splits
+    leave empty, such as the depth range between a lone near sample and a far group, and
+    it stops in local minima; the tests compare both starts against the exact 1-D optimum,
+    a dynamic programme over the sorted samples.)
+
+    In one dimension nearest-centre clusters are intervals, so cluster ``i`` is cut out by
+    ``C_i`` = its smallest sample depth and ``C_k = z_max``: :func:`partition_index` on these
+    splits gives every sample its cluster, and an empty range of depths sits at the end of
+    the cascade before it, as in :func:`sdsm_adaptive_splits`. ``k <= m``: fewer clusters
+    only when the samples hold fewer than ``m`` distinct depths (or, with ``iterations=0``,
+    when fewer than ``m`` of the start's log-depth bins hold samples); a frame of one depth
+    is one cascade.
+
+    Parameters
+    ----------
+    sample_depths : array_like
+        View depths of the visible samples in metres, any shape; non-finite and non-positive
+        entries (empty pixels) are ignored.
+    m : int
+        Largest number of cascades, 1 to ``MAX_CASCADES``.
+    iterations : int, optional
+        Most Lloyd iterations, 0 (the starting clusters) to ``MAX_ITERATIONS``.
+    bins : int, optional
+        Log-depth histogram bins of the start, 1 to ``MAX_KMEANS_BINS``.
+
+    Returns
+    -------
+    AdaptiveSplits
+        ``splits`` (k + 1,) and ``counts`` (k,) of the ``k <= m`` clusters.
+
+    References
+    ----------
+    .. [1] A. Lauritzen, M. Salvi and A. Lefohn, "Sample distribution shadow maps", I3D 2011
+       (k-means partitioning of the sample distribution).
+       https://doi.org/10.1145/1944745.1944761
+    .. [2] S. P. Lloyd, "Least squares quantization in PCM", IEEE Trans. Information Theory
+       28(2), 1982. https://doi.org/10.1109/TIT.1982.1056489
+    .. [3] H. Wang and M. Song, "Ckmeans.1d.dp: optimal k-means clustering in one dimension
+       by dynamic programming", The R Journal 3(2), 2011 (the exact 1-D optimum).
+
+    Examples
+    --------
+    Seven near depths and one far one, three cascades: the adaptive splits share the last
+    cascade between the far sample and the 8 m one; k-means gives the far one its own.
+
+    >>> z = [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 1000.0]
+    >>> sdsm_adaptive_splits(z, 3).splits.tolist()
+    [2.0, 5.0, 8.0, 1000.0]
+    >>> s = sdsm_kmeans_splits(z, 3)
+    >>> s.splits.tolist(), s.counts.tolist()
+    ([2.0, 5.0, 1000.0, 1000.0000000000001], [3, 4, 1])
+    """
+    m = _cascade_count(m)
+    bins = validation.integer(bins, "bins", 1, MAX_KMEANS_BINS)
+    iterations = validation.integer(iterations, "iterations", 0, MAX_ITERATIONS)
+    z = _valid_samples(sample_depths)
+    z_min, z_max = float(z.min()), float(z.max())
+    if z_min == z_max:
+        return _adaptive([z_min, z_max], [z.size])
+    x = np.log(z)
+    labels = _histogram_optimum(z, x, m, bins)
+    for _ in range(iterations):
+        moved = _nearest_centre(x, _lloyd_centres(x, labels, m))
+        if np.array_equal(moved, labels):
+            break
+        labels = moved
+    _, labels = np.unique(labels, return_inverse=True)  # drop empty clusters
+    k = int(labels.max()) + 1
+    lowest = np.full(k, np.inf)
+    np.minimum.at(lowest, labels, z)
+    return _adaptive(np.append(lowest, z_max), np.bincount(labels, minlength=k))
 
 
 def _adaptive(splits: ArrayLike, counts: ArrayLike) -> AdaptiveSplits:
