@@ -194,7 +194,7 @@ def _shadow_stage(
     shadows = build_cascades(
         scene, gbuffer, aspect, s.partition, s.cascades, s.shadow_size, lam=s.lam,
         stabilize=s.stabilize, splits=s.splits, blend=s.blend, samples=m.shadow_msaa,
-        previous=previous,
+        previous=previous, balance=s.balance, texel_shape=s.texel_shape,
     )  # fmt: skip
     for stage, seconds in shadows.timings.items():  # fit, reduce, shadow_maps
         timings[stage if stage.startswith("shadow") else f"shadow_{stage}"] = seconds
@@ -273,6 +273,8 @@ def render(
     lam: float = 0.5,
     stabilize: bool | str | Stabilization = "none",
     splits: str = "log",
+    balance: str = "depth",
+    texel_shape: str = "square",
     blend: float = 0.0,
     pcf_kernel: str = "poisson",
     pcf_radius: float = 1.5,

@@ -221,9 +221,20 @@ OPTIONS: tuple[Option, ...] = (
            "spheres); render also takes False (none), True (full) or a Stabilization",
            ("shadows",), choices=STABILIZATIONS, aliases=((False, "none"), (True, "full")),
            objects=(Stabilization,), applies=("shadow_filter", SHADOWED)),
-    Option("splits", str, "log", "logarithmic splits of the visible depth range, or adaptive "
-           "ones from its histogram", ("shadows",), choices=("log", "adaptive"),
+    Option("splits", str, "log", "logarithmic splits of the visible depth range, adaptive "
+           "ones from its histogram, or kmeans (k-means clusters of the samples' log depths: "
+           "the best cuts of a histogram, refined by Lloyd iterations)", ("shadows",),
+           choices=("log", "adaptive", "kmeans"),
            applies=("partition", ("sdsm", "sheared-sdsm"))),
+    Option("balance", str, "depth", "what the adaptive splits share equally: depth (each "
+           "cascade the same occupied log-depth ratio) or samples (the same number of pixels; "
+           "a crowded depth takes most cascades)", ("shadows",), choices=("depth", "samples"),
+           applies=("splits", ("adaptive",))),
+    Option("texel_shape", str, "square", "square pads each cascade's box to a square (square "
+           "texels; what stabilisation was measured with), rectangular keeps the fitted box, "
+           "so the map's texels are the box's width and height over the map size (x and y "
+           "then stabilise each on their own)", ("shadows",),
+           choices=("square", "rectangular"), applies=("shadow_filter", SHADOWED)),
     Option("pcf_kernel", str, "poisson", "the pattern of comparisons, a Poisson disk or a "
            "square box", ("shadows",), choices=("poisson", "box"),
            applies=("shadow_filter", ("pcf",))),
@@ -371,6 +382,8 @@ class ShadowSettings:
     lam: float
     stabilize: str | Stabilization
     splits: str
+    balance: str
+    texel_shape: str
     pcf_kernel: str
     pcf_radius: float
     pcf_taps: int

@@ -243,3 +243,107 @@ def test_stabilized_pssm_does_not_shimmer(motion):
         changed[stabilize] = int(np.sum((vis[0] != vis[1]) & g.mask))
     assert changed[False] > 100  # the unstabilised grid moves and edges crawl
     assert changed[True] <= changed[False] // 50
+
+
+# --------------------------------------------------------------------------------------
+# rectangular texels, fill fraction, k-means and balanced adaptive splits
+
+
+def _tight_boxes(g, shadows):
+    """Brute-force light-space x/y box of each cascade's samples: {index: (lo, hi)}."""
+    points = g.position.astype(np.float64).reshape(-1, 3) @ shadows.light_view[:3, :3].T
+    points += shadows.light_view[:3, 3]
+    index = shadows.index.reshape(-1)
+    return {c.index: (points[index == c.index, :2].min(0), points[index == c.index, :2].max(0))
+            for c in shadows.cascades if not c.skipped}  # fmt: skip
+
+
+def test_pad_box_keeps_each_axis_or_makes_a_square():
+    lo, hi = np.array([1.0, 2.0, 0.0]), np.array([5.0, 3.0, 1.0])  # 4 x 1, centre (3, 2.5)
+    r_lo, r_hi = C.pad_box(lo, hi, 13, 1.5, square=False)  # each half times 13 / 10
+    assert r_lo.tolist() == pytest.approx([3 - 2.6, 2.5 - 0.65, 0.0])
+    assert r_hi.tolist() == pytest.approx([3 + 2.6, 2.5 + 0.65, 1.0])
+    s_lo, s_hi = C.pad_box(lo, hi, 13, 1.5)
+    assert (s_hi - s_lo)[:2].tolist() == pytest.approx([5.2, 5.2])
+
+
+@pytest.mark.parametrize("partition", ["sdsm", "sheared-sdsm"])
+def test_rectangular_texels_fill_the_map_up_to_the_margin(sushi, partition):
+    scene, g = sushi
+    size, pad = 301, 3.0
+    shadows = C.build_cascades(scene, g, 320 / 180, partition, 3, size, pad_texels=pad,
+                               texel_shape="rectangular")  # fmt: skip
+    square = C.build_cascades(scene, g, 320 / 180, partition, 3, size, pad_texels=pad)
+    margin = ((size - 2 * pad) / size) ** 2
+    fill, fill_square = C.fill_fraction(g, shadows), C.fill_fraction(g, square)
+    for c, sq in zip(shadows.cascades, square.cascades, strict=True):
+        lo, hi = _tight_boxes(g, shadows)[c.index]
+        extent = hi - lo
+        assert fill[c.index] == pytest.approx(margin, rel=1e-6)
+        # the square map's fill: the tight area over the larger side squared, times the margin
+        expected = extent[0] * extent[1] / max(extent) ** 2 * margin
+        assert fill_square[c.index] == pytest.approx(expected, rel=1e-6)
+        assert sq.texel_world >= c.texel_world
+
+
+def test_rectangular_texels_raise_the_texel_density_by_the_area_ratio(sushi):
+    scene, g = sushi
+    rect = C.build_cascades(scene, g, 320 / 180, "sdsm", 3, 257, texel_shape="rectangular")
+    square = C.build_cascades(scene, g, 320 / 180, "sdsm", 3, 257)
+    ratio = C.texel_density(g, rect) / C.texel_density(g, square)
+    for r, s in zip(rect.cascades, square.cascades, strict=True):
+        area = np.prod(s.hi[:2] - s.lo[:2]) / np.prod(r.hi[:2] - r.lo[:2])
+        sel = (rect.index == r.index) & np.isfinite(ratio)
+        assert area >= 1.0
+        assert np.allclose(ratio[sel], area, rtol=1e-3)
+
+
+def test_rectangular_stabilised_boxes_step_and_snap_per_axis(sushi):
+    scene, g = sushi
+    size = 211
+    shadows = C.build_cascades(scene, g, 320 / 180, "sdsm", 3, size, stabilize="quantize",
+                               texel_shape="rectangular")  # fmt: skip
+    q = 2.0**0.25
+    tight = _tight_boxes(g, shadows)
+    for c in shadows.cascades:
+        half = 0.5 * (c.hi[:2] - c.lo[:2])
+        steps = np.log(half) / np.log(q)
+        assert np.allclose(steps, np.round(steps), atol=1e-9)  # each axis a power of 2^(1/4)
+        texel = (c.hi[:2] - c.lo[:2]) / size
+        corner = c.lo[:2] / texel
+        assert np.allclose(corner, np.round(corner), atol=1e-6)  # on its own texel grid
+        assert np.all(c.lo[:2] <= tight[c.index][0]) and np.all(c.hi[:2] >= tight[c.index][1])
+    assert any(c.hi[0] - c.lo[0] != pytest.approx(c.hi[1] - c.lo[1]) for c in shadows.cascades)
+
+
+def test_square_texels_have_one_edge_in_x_and_y(sushi):
+    scene, g = sushi
+    for stabilize in ("none", "full"):
+        shadows = C.build_cascades(scene, g, 320 / 180, "sdsm", 3, 128, stabilize=stabilize)
+        for c in shadows.cascades:
+            assert c.hi[0] - c.lo[0] == pytest.approx(c.hi[1] - c.lo[1], rel=1e-12)
+
+
+@pytest.mark.parametrize(("splits", "extra"), [("adaptive", {"balance": "samples"}),
+                                               ("adaptive", {"balance": "depth"}),
+                                               ("kmeans", {})])  # fmt: skip
+def test_cascades_use_the_split_scheme_asked_for(sushi, splits, extra):
+    from softrice.shadows import splits as S
+
+    scene, g = sushi
+    shadows = C.build_cascades(scene, g, 320 / 180, "sdsm", 4, 64, splits=splits, **extra)
+    z = g.view_depth[np.isfinite(g.view_depth)]
+    want = (S.sdsm_kmeans_splits(z, 4) if splits == "kmeans"
+            else S.sdsm_adaptive_splits(z, 4, balance=extra["balance"]))  # fmt: skip
+    assert np.array_equal(shadows.splits, want.splits)
+    counts = np.bincount(shadows.index[shadows.index >= 0], minlength=want.cascades)
+    assert counts.tolist() == want.counts.tolist()
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [({"texel_shape": "oval"}, "texel_shape"),
+                                               ({"balance": "area"}, "balance"),
+                                               ({"splits": "k-means"}, "splits")])  # fmt: skip
+def test_bad_shape_balance_and_splits_name_the_argument(sushi, kwargs, match):
+    scene, g = sushi
+    with pytest.raises(ValueError, match=match):
+        C.build_cascades(scene, g, 320 / 180, "sdsm", 2, 64, **kwargs)

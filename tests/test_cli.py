@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import inspect
 import io
+import json
 import os
 import re
 import subprocess
@@ -554,3 +555,15 @@ def test_bad_motion_options_exit_2(tmp_path, capsys, bad):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert ("keyframes" in err) or ("--frames" in err) or ("--path" in err)
+
+
+def test_split_balance_and_texel_shape_flags_reach_the_frame(tmp_path, capsys):
+    out = tmp_path / "o"
+    argv = ["render", "plane", *TINY, "--out", str(out), "--partition", "sdsm"]
+    assert cli.main([*argv, "--splits", "kmeans", "--balance", "samples"]) == 2
+    assert "--splits adaptive" in error_line(capsys.readouterr().err)
+    flags = ["--splits", "adaptive", "--balance", "samples", "--texel-shape", "rectangular"]
+    assert cli.main([*argv, *flags, "--quiet"]) == 0
+    recorded = json.loads((out / "frame.json").read_text())["settings"]
+    assert (recorded["splits"], recorded["balance"], recorded["texel_shape"]) == (
+        "adaptive", "samples", "rectangular")  # fmt: skip

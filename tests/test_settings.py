@@ -153,6 +153,21 @@ def test_applies_follows_the_chain():
     assert not settings.applies({**values, "partition": "pssm", "shadow_filter": None}, "lam")
 
 
+def test_split_balance_and_texel_shape_rows():
+    with pytest.raises(ValueError, match=r"^balance must be one of 'depth', 'samples', got"):
+        settings.check({"balance": "pixels"})
+    with pytest.raises(ValueError, match=r"^texel_shape must be one of 'square', 'rectangular'"):
+        settings.check({"texel_shape": "oval"})
+    assert settings.check({"splits": "kmeans"})["splits"] == "kmeans"
+    values = {**settings.defaults(), "splits": "adaptive"}
+    assert settings.applies(values, "balance")
+    assert not settings.applies({**values, "splits": "kmeans"}, "balance")
+    assert not settings.applies({**values, "partition": "pssm"}, "balance")  # no splits rule
+    assert settings.applies({**values, "partition": "pssm"}, "texel_shape")
+    assert TABLE["balance"].parse("samples") == "samples"
+    assert TABLE["texel_shape"].flag == "--texel-shape"
+
+
 def test_presets_are_checked_by_the_table():
     settings.check_presets(PRESETS)
     with pytest.raises(ValueError, match=r"^preset 'x': obscurance must be one of"):

@@ -43,6 +43,8 @@ if TYPE_CHECKING:
     from softrice.scene import Camera, Scene
 
 PARTITIONS = ("pssm", "sdsm", "sheared-sdsm")
+SPLIT_SCHEMES = ("log", "adaptive", "kmeans")
+TEXEL_SHAPES = ("square", "rectangular")
 
 
 @dataclass
@@ -312,12 +314,15 @@ def fixed_light_basis(light_direction: np.ndarray) -> np.ndarray:
     return light_basis(d, axes[k], axes[(k + 1) % 3])
 
 
-def pad_box(lo: np.ndarray, hi: np.ndarray, size: int, texels: float) -> tuple[np.ndarray, ...]:
-    """Grow the x/y box by ``texels`` texels on every side (room for filter kernels) and
-    make it square, so texels are square in world space.
+def pad_box(lo: np.ndarray, hi: np.ndarray, size: int, texels: float,
+            square: bool = True) -> tuple[np.ndarray, ...]:  # fmt: skip
+    """Grow the x/y box by ``texels`` texels on every side (room for filter kernels) and,
+    with ``square``, make it square, so texels are square in world space.
 
-    The square's half-width ``h`` becomes ``h size / (size - 2 texels)``, so the original
-    box ends ``texels`` texels inside every edge of the map.
+    Each half-width ``h`` becomes ``h size / (size - 2 texels)``, so the original box ends
+    ``texels`` texels inside every edge of the map. ``square``: both half-widths are first
+    set to the larger one (texel edge ``2 h / size`` in x and y); otherwise x and y keep
+    their own (rectangular texels ``2 h_x / size`` by ``2 h_y / size``, the box fills the map).
 
     Parameters
     ----------
@@ -327,6 +332,8 @@ def pad_box(lo: np.ndarray, hi: np.ndarray, size: int, texels: float) -> tuple[n
         Shadow-map edge in texels.
     texels : float
         Margin in texels on every side.
+    square : bool, optional
+        Pad the shorter side to a square (square texels) or keep the box's aspect.
 
     Returns
     -------
@@ -340,13 +347,71 @@ def pad_box(lo: np.ndarray, hi: np.ndarray, size: int, texels: float) -> tuple[n
     >>> lo, hi = pad_box(np.zeros(3), np.array([2.0, 1.0, 1.0]), 10, 1.0)
     >>> lo.tolist(), hi.tolist()
     ([-0.25, -0.75, 0.0], [2.25, 1.75, 1.0])
+
+    Rectangular texels: half-widths 1 and 0.5, each times 10 / 8:
+
+    >>> lo, hi = pad_box(np.zeros(3), np.array([2.0, 1.0, 1.0]), 10, 1.0, square=False)
+    >>> lo.tolist(), hi.tolist()
+    ([-0.25, -0.125, 0.0], [2.25, 1.125, 1.0])
     """
     lo, hi = lo.copy(), hi.copy()
     centre = 0.5 * (lo[:2] + hi[:2])
-    half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1], 1e-9)
-    half *= size / max(size - 2.0 * texels, 1.0)
+    if square:
+        half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1], 1e-9)
+    else:
+        half = 0.5 * np.maximum(hi[:2] - lo[:2], 1e-9)
+    half = half * (size / max(size - 2.0 * texels, 1.0))
     lo[:2], hi[:2] = centre - half, centre + half
     return lo, hi
+
+
+def fill_fraction(gbuffer: GBuffer, shadows: CascadeSet) -> np.ndarray:
+    """Share of each cascade's map that the light-space box of its visible samples covers.
+
+    The tight x/y box of the samples that use cascade ``i`` (``shadows.index == i``), found
+    again from the G-buffer, has area ``w_i h_i``; the map spans ``W_i H_i`` (``hi - lo``
+    after padding and stabilisation). ``w_i h_i / (W_i H_i)`` is the fraction of the map's
+    texels that can serve a pixel: below 1 because of the filter margin, the square
+    padding (``texel_shape="square"``) and stabilisation's size steps. NaN for skipped
+    cascades and ones no pixel uses.
+
+    Parameters
+    ----------
+    gbuffer : GBuffer
+        The camera's G-buffer.
+    shadows : CascadeSet
+        The cascades (:func:`build_cascades`).
+
+    Returns
+    -------
+    numpy.ndarray
+        (m,) float64 fractions in [0, 1].
+
+    Examples
+    --------
+    Without a margin, rectangular texels fill the map (up to rounding):
+
+    >>> import softrice as sr
+    >>> scene = sr.builtin_scene("box-on-plane")
+    >>> frame = sr.render(scene, 32, 18, shadow_size=64, shadow_filter="hard", obscurance=None)
+    >>> s = build_cascades(scene, frame.gbuffer, 32 / 18, cascades=2, shadow_size=64,
+    ...                    pad_texels=0, texel_shape="rectangular")
+    >>> fill_fraction(frame.gbuffer, s).round(6).tolist()
+    [1.0, 1.0]
+    """
+    from softrice.shadows.reduce import partition_bounds
+
+    m = len(shadows.cascades)
+    points = _apply(shadows.light_view, gbuffer.position.astype(np.float64).reshape(-1, 3))
+    s_lo, s_hi, counts = partition_bounds(points.reshape(gbuffer.position.shape),
+                                          shadows.index, m)  # fmt: skip
+    out = np.full(m, np.nan)
+    for c in shadows.cascades:
+        if c.skipped or counts[c.index] == 0:
+            continue
+        tight = np.prod(s_hi[c.index, :2].astype(np.float64) - s_lo[c.index, :2])
+        out[c.index] = tight / np.prod(c.hi[:2] - c.lo[:2])
+    return out
 
 
 def cull_casters(tri_lo: np.ndarray, tri_hi: np.ndarray, lo: np.ndarray,
@@ -565,9 +630,15 @@ class CascadeSet:
         return matrices, maps, texel, depth_range
 
 
-def _splits(partition: str, camera, view_depth: np.ndarray, m: int, lam: float, scheme: str):
+def _splits(partition: str, camera, view_depth: np.ndarray, m: int, lam: float, scheme: str,
+            balance: str = "depth"):  # fmt: skip
     from softrice.shadows.reduce import depth_bounds
-    from softrice.shadows.splits import practical_splits, sdsm_adaptive_splits, sdsm_log_splits
+    from softrice.shadows.splits import (
+        practical_splits,
+        sdsm_adaptive_splits,
+        sdsm_kmeans_splits,
+        sdsm_log_splits,
+    )
 
     if partition == "pssm":
         return practical_splits(camera.near, camera.far, m, lam)
@@ -576,7 +647,9 @@ def _splits(partition: str, camera, view_depth: np.ndarray, m: int, lam: float, 
         return None  # nothing visible: no cascade at all
     z_max = max(z_max, np.nextafter(z_min, np.inf) * (1 + 1e-9))
     if scheme == "adaptive":
-        return sdsm_adaptive_splits(view_depth[np.isfinite(view_depth)], m).splits
+        return sdsm_adaptive_splits(view_depth[np.isfinite(view_depth)], m, balance=balance).splits
+    if scheme == "kmeans":
+        return sdsm_kmeans_splits(view_depth[np.isfinite(view_depth)], m).splits
     return sdsm_log_splits(z_min, z_max, m)
 
 
@@ -603,15 +676,21 @@ def build_cascades(
     samples: int = 1,
     blend: float = 0.0,
     previous: CascadeSet | None = None,
+    balance: str = "depth",
+    texel_shape: str = "square",
 ) -> CascadeSet:
     """Fit and render the cascades of one frame (see the module docstring).
 
     ``lam``: the PSSM practical-split blend; ``stabilize``: False, True or a name or
     :class:`~softrice.shadows.stabilize.Stabilization` (``stabilize.py``: a fixed light
     basis, texel-snapped boxes, quantized box sizes, hysteresis against ``previous``, the
-    last frame's cascades; PSSM also bounds each slice by a sphere); ``splits``: "log" or
-    "adaptive" SDSM partitions; ``pad_texels``: room kept around every box for filter
-    kernels; ``samples``: MSAA of the shadow maps; ``blend``: the blend band of
+    last frame's cascades; PSSM also bounds each slice by a sphere); ``splits``: "log",
+    "adaptive" or "kmeans" SDSM partitions (``splits.py``), ``balance`` what the adaptive
+    ones share equally ("depth" or "samples", ``splits.sdsm_adaptive_splits``);
+    ``texel_shape``: "square" pads every box to a square (square texels), "rectangular"
+    keeps the fitted box (texel edges ``(hi - lo) / size`` differ in x and y; stabilisation
+    then quantizes and snaps x and y each on its own); ``pad_texels``: room kept around
+    every box for filter kernels; ``samples``: MSAA of the shadow maps; ``blend``: the blend band of
     ``cascade_visibility`` (each cascade then also covers the band at the end of the
     partition before it). Lessons 05 to 08 show each scheme.
 
@@ -633,6 +712,8 @@ def build_cascades(
         See above.
     previous : CascadeSet or None, optional
         The last frame's cascades, for the hysteresis of ``stabilize``.
+    balance, texel_shape : str, optional
+        See above.
 
     Returns
     -------
@@ -666,10 +747,14 @@ def build_cascades(
 
     from softrice.shadows.lightspace import light_basis
     from softrice.shadows.reduce import partition_bounds
+    from softrice.shadows.splits import BALANCES
     from softrice.shadows.stabilize import Stabilization, stable_box
 
     validation.choice(partition, "partition", PARTITIONS)
-    validation.choice(splits, "splits", ("log", "adaptive"))
+    validation.choice(splits, "splits", SPLIT_SCHEMES)
+    validation.choice(texel_shape, "texel_shape", TEXEL_SHAPES)
+    validation.choice(balance, "balance", BALANCES)
+    square = texel_shape == "square"
     steps = Stabilization.named(stabilize, partition)
     timings: dict[str, float] = {}
     t = time.perf_counter()
@@ -682,7 +767,7 @@ def build_cascades(
     view = light_view_matrix(basis, shear)
     points = _apply(view, geometry.positions)
     tri_lo, tri_hi = triangle_boxes(points, geometry.faces)
-    split_depths = _splits(partition, camera, gbuffer.view_depth, cascades, lam, splits)
+    split_depths = _splits(partition, camera, gbuffer.view_depth, cascades, lam, splits, balance)
     timings["fit"] = time.perf_counter() - t
     if split_depths is None:
         empty = np.full(gbuffer.view_depth.shape, -1, np.int8)
@@ -715,8 +800,9 @@ def build_cascades(
             lo, hi = s_lo[i].astype(np.float64), s_hi[i].astype(np.float64)
         cascade = Cascade(i, near, far, view, lo, hi, shadow_size, skipped=counts[i] == 0)
         if not cascade.skipped:
-            lo, hi = pad_box(lo, hi, shadow_size, pad_texels)
-            lo, hi = stable_box(lo, hi, shadow_size, steps, _previous_box(previous, i, m))
+            lo, hi = pad_box(lo, hi, shadow_size, pad_texels, square)
+            before = _previous_box(previous, i, m)
+            lo, hi = stable_box(lo, hi, shadow_size, steps, before, square=square)
             cascade.lo, cascade.hi = lo, hi
             render_cascade(cascade, geometry.positions, geometry.faces, tri_lo, tri_hi, samples)
         result.append(cascade)

@@ -113,21 +113,38 @@ def quantized_half(half: float, ratio: float) -> float:
     return float(ratio**k)
 
 
-def snap(lo: np.ndarray, hi: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """Move the square x/y box by less than a texel so its corner sits on the texel grid.
+def snap(lo: np.ndarray, hi: np.ndarray, size: int,
+         square: bool = True) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Move the x/y box by less than a texel so its corner sits on the texel grid.
+
+    ``square``: the box is square and x's texel edge serves both axes; otherwise each axis
+    snaps to its own texel edge ``(hi - lo) / size``.
 
     Examples
     --------
     >>> lo, hi = snap(np.array([0.3, 1.7, 0.0]), np.array([4.3, 5.7, 1.0]), 4)
     >>> lo.tolist(), hi.tolist()
     ([0.0, 1.0, 0.0], [4.0, 5.0, 1.0])
+    >>> lo, hi = snap(np.array([0.3, 1.7, 0.0]), np.array([4.3, 3.7, 1.0]), 4, square=False)
+    >>> lo.tolist(), hi.tolist()
+    ([0.0, 1.5, 0.0], [4.0, 3.5, 1.0])
     """
-    texel = (hi[0] - lo[0]) / size
+    texel = (hi[0] - lo[0]) / size if square else (hi[:2] - lo[:2]) / size
     shift = lo[:2] - np.floor(lo[:2] / texel) * texel
     lo, hi = lo.copy(), hi.copy()
     lo[:2] -= shift
     hi[:2] -= shift
     return lo, hi
+
+
+def _stable_half(half: float, steps: Stabilization, before: float | None) -> float:
+    """One half-width after quantization and hysteresis (``before``: last frame's)."""
+    if steps.quantize:
+        half = quantized_half(half, steps.quantize)
+    if steps.hysteresis and before is not None:
+        if half <= before <= half * (1.0 + steps.hysteresis) * (1.0 + 1e-12):
+            half = before
+    return half
 
 
 def stable_box(
@@ -136,24 +153,33 @@ def stable_box(
     size: int,
     steps: Stabilization,
     previous: tuple[np.ndarray, np.ndarray] | None = None,
+    *,
+    square: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The square x/y box ``[lo, hi]`` after the size and grid steps of ``steps``.
+    """The x/y box ``[lo, hi]`` after the size and grid steps of ``steps``.
+
+    A square box (``square``, ``cascades.pad_box``) has one half-width, x's; a rectangular
+    one (``texel_shape="rectangular"``) quantizes, keeps (hysteresis) and snaps each axis's
+    half-width on its own, so each axis's texel edge changes only in steps and the snap
+    has a fixed grid per axis while the size holds.
 
     Parameters
     ----------
     lo, hi : (3,) ndarray
-        A square light-space box with room for the snap (``cascades.pad_box``); z is kept.
+        A light-space box with room for the snap (``cascades.pad_box``); z is kept.
     size : int
         Shadow-map texels across.
     steps : Stabilization
         Which steps to take.
     previous : tuple of (3,) ndarray, optional
         The same cascade's box in the previous frame (for ``hysteresis``).
+    square : bool, optional
+        The box is square (one half-width for both axes) or rectangular.
 
     Returns
     -------
     lo, hi : (3,) ndarray
-        A square box containing the input's x/y square, centred on it before snapping.
+        A box containing the input's x/y box, centred on it before snapping.
 
     Examples
     --------
@@ -161,16 +187,20 @@ def stable_box(
     >>> lo, hi = stable_box(np.array([0.2, 0.2, 0.0]), np.array([3.2, 3.2, 1.0]), 8, steps)
     >>> lo.tolist(), hi.tolist()
     ([-0.5, -0.5, 0.0], [3.5, 3.5, 1.0])
+    >>> lo, hi = stable_box(np.array([0.2, 0.2, 0.0]), np.array([3.2, 1.2, 1.0]), 8, steps,
+    ...                     square=False)
+    >>> lo.tolist(), hi.tolist()
+    ([-0.5, 0.125, 0.0], [3.5, 1.125, 1.0])
     """
-    half = 0.5 * float(hi[0] - lo[0])
-    if steps.quantize:
-        half = quantized_half(half, steps.quantize)
-    if steps.hysteresis and previous is not None:
-        before = 0.5 * float(previous[1][0] - previous[0][0])
-        if half <= before <= half * (1.0 + steps.hysteresis) * (1.0 + 1e-12):
-            half = before
-    if half != 0.5 * float(hi[0] - lo[0]):
+    axes = (0,) if square else (0, 1)
+    half = {a: 0.5 * float(hi[a] - lo[a]) for a in axes}
+    new = {}
+    for a in axes:
+        before = None if previous is None else 0.5 * float(previous[1][a] - previous[0][a])
+        new[a] = _stable_half(half[a], steps, before)
+    if new != half:
         centre = 0.5 * (lo[:2] + hi[:2])
         lo, hi = lo.copy(), hi.copy()
-        lo[:2], hi[:2] = centre - half, centre + half
-    return snap(lo, hi, size) if steps.snap else (lo, hi)
+        widths = np.array([new[0], new[0]] if square else [new[0], new[1]])
+        lo[:2], hi[:2] = centre - widths, centre + widths
+    return snap(lo, hi, size, square) if steps.snap else (lo, hi)
