@@ -79,8 +79,9 @@ def test_every_row_has_a_time_and_an_error(swept):
 def test_each_family_has_its_rows(swept):
     _, report = swept
     shadows = rows_of(report, "shadows")
-    # 3 partitions x 2 cascade counts x 2 sizes (hard) + pcf + 3 moment filters + reference
-    assert len(shadows) == 3 * 2 * 2 + 1 + 3 + 1
+    # 3 partitions x 2 cascade counts x 2 sizes (hard) + pcf + 3 moment filters + the SDSM
+    # split schemes and texel shapes + reference
+    assert len(shadows) == 3 * 2 * 2 + 1 + 3 + len(TINY.sdsm_schemes) + 1
     assert {r["technique"] for r in rows_of(report, "obscurance")} >= {
         "ls 1", "ls 16", "ls 64", "as", "mbvo continuous", "mbvo slide",
         "exhaustive (reference)",
@@ -125,6 +126,22 @@ def test_references_score_zero_against_themselves(swept):
             )
         ), r
     assert one(report, "shadows", "ray traced (reference)")["errors"]["disagree"] == 0
+
+
+def test_sdsm_scheme_rows_fill_their_maps_as_the_texel_shape_says(swept):
+    _, report = swept
+    size = TINY.filter_size
+    square = one(report, "shadows", f"sdsm 4x{size}² hard")
+    rect = one(report, "shadows", f"sdsm rectangular 4x{size}² hard")
+    assert rect["render"]["texel_shape"] == "rectangular" and "texel_shape" not in square["render"]
+    # a rectangular map is filled up to the 3-texel margin on each side
+    assert rect["errors"]["fill"] == pytest.approx(((size - 6) / size) ** 2, rel=1e-6)
+    assert 0.0 < square["errors"]["fill"] < rect["errors"]["fill"]
+    kmeans = one(report, "shadows", f"sdsm kmeans 4x{size}² hard")
+    assert kmeans["render"]["splits"] == "kmeans"
+    samples = one(report, "shadows", f"sdsm adaptive samples 4x{size}² hard")
+    assert samples["render"] == samples["parameters"]
+    assert samples["render"]["balance"] == "samples"
 
 
 def test_shadow_errors_on_a_hand_made_case():

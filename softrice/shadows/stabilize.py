@@ -19,6 +19,10 @@ each one a switch of :class:`Stabilization`:
   and is at most ``1 + hysteresis`` times larger, so a size near a step does not flip
   between two steps frame after frame.
 
+With rectangular texels (``texel_shape="rectangular"``) the box has two half-widths, and
+``quantize``, ``hysteresis`` and ``snap`` act on each axis on its own: each texel edge still
+changes only in steps, and while it holds, the snap keeps that axis's grid fixed.
+
 The price is resolution: a quantized box is up to ``quantize`` times wider than the tight
 one (its texel density falls by up to ``quantize^2``), hysteresis keeps a box that may be
 too large by ``1 + hysteresis``, and a fixed basis lines the partitions up with the world

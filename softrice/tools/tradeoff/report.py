@@ -134,7 +134,7 @@ ERROR_COLUMNS = {
     "shadows": [("area_rmse", "RMSE (pixel area)", 1), ("area_mae", "MAE (pixel area)", 1),
                 ("soft_rmse", "RMSE (soft sun)", 1), ("disagree", "disagree % (centres)", 100),
                 ("leak", "leak % of shadowed (centres)", 100), ("texels_per_px", "texels/px", 1),
-                ("undersampled", "undersampled %", 100)],
+                ("undersampled", "undersampled %", 100), ("fill", "map fill %", 100)],
     "obscurance": [("rmse", "RMSE (screen truth)", 1), ("max_abs", "max abs err (screen)", 1),
                    ("mean_abs", "mean abs err (screen)", 1),
                    ("world_rmse", "RMSE (world truth)", 1), ("world_bias", "bias (world)", 1)],

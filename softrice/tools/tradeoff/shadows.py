@@ -48,26 +48,50 @@ class ShadowFilter:
 
 @dataclass
 class ShadowGroup:
-    """Settings sharing one cascade set (partition, cascades, map size, MSAA)."""
+    """Settings sharing one cascade set (partition, cascades, map size, MSAA, and SDSM's
+    split scheme, its balance and the texel shape)."""
 
     partition: str
     cascades: int
     size: int
     msaa: int
     filters: list[ShadowFilter]
+    splits: str = "log"
+    balance: str = "depth"
+    texel_shape: str = "square"
+
+    @property
+    def options(self) -> dict:
+        """The cascade options that differ from render's defaults (render kwargs)."""
+        out = {} if self.splits == "log" else {"splits": self.splits}
+        if self.splits == "adaptive" and self.balance != "depth":
+            out["balance"] = self.balance
+        if self.texel_shape != "square":
+            out["texel_shape"] = self.texel_shape
+        return out
+
+    @property
+    def scheme(self) -> str:
+        """The partition and its non-default options: "sdsm kmeans rectangular"."""
+        return " ".join([self.partition, *self.options.values()])
 
 
 def shadow_groups(sweep: Sweep) -> list[ShadowGroup]:
     """The partition grid (hard comparisons), then the filter grid at one setting."""
+    plain = ("log", "depth", "square")
     groups = {
-        (p, c, s, 1): ShadowGroup(p, c, s, 1, [ShadowFilter("hard")])
+        (p, c, s, 1, *plain): ShadowGroup(p, c, s, 1, [ShadowFilter("hard")])
         for p in sweep.partitions
         for c in sweep.cascades
         for s in sweep.map_sizes
     }
     fc, fs = sweep.filter_cascades, sweep.filter_size
+    for scheme in sweep.sdsm_schemes:  # split schemes and texel shapes, hard lookups
+        group = ShadowGroup("sdsm", fc, fs, 1, [ShadowFilter("hard")], *scheme)
+        groups.setdefault(("sdsm", fc, fs, 1, *scheme), group)
     for msaa in sweep.msaa:
-        group = groups.setdefault(("sdsm", fc, fs, msaa), ShadowGroup("sdsm", fc, fs, msaa, []))
+        key = ("sdsm", fc, fs, msaa, *plain)
+        group = groups.setdefault(key, ShadowGroup("sdsm", fc, fs, msaa, []))
         if msaa == 1:
             if not any(f.name == "hard" for f in group.filters):
                 group.filters.append(ShadowFilter("hard"))
@@ -103,8 +127,9 @@ def _run_group(view: View, g: ShadowGroup):
     from softrice.shadows.cascades import build_cascades
 
     shadows = build_cascades(
-        view.scene, view.gbuffer, view.aspect, g.partition, g.cascades, g.size, samples=g.msaa
-    )
+        view.scene, view.gbuffer, view.aspect, g.partition, g.cascades, g.size, samples=g.msaa,
+        splits=g.splits, balance=g.balance, texel_shape=g.texel_shape,
+    )  # fmt: skip
     shared = {k: shadows.timings.get(k, 0.0) for k in ("fit", "reduce", "shadow_maps")}
     out = []
     for f in g.filters:
@@ -164,17 +189,27 @@ def density_of(gbuffer, shadows) -> dict[str, float]:
     return {"texels_per_px": float(np.median(d)), "undersampled": float(np.mean(d < 1.0))}
 
 
+def fill_of(gbuffer, shadows) -> dict[str, float]:
+    """Mean over the cascades of the share of each map its samples' box covers."""
+    from softrice.shadows.cascades import fill_fraction
+
+    if shadows is None or not shadows.cascades:
+        return {"fill": math.nan}
+    fill = fill_fraction(gbuffer, shadows)
+    return {"fill": float(np.nanmean(fill)) if np.isfinite(fill).any() else math.nan}
+
+
 def shadows_family(view: View, sweep: Sweep, progress) -> list[dict]:
     """Rows of every shadow setting, and the ray-traced reference itself."""
     groups = shadow_groups(sweep)
     rows = []
     for i, g in enumerate(groups):
         shadows, results = _run_group(view, g)  # warm-up: its output gives the errors
-        density = density_of(view.gbuffer, shadows)
+        density = {**density_of(view.gbuffer, shadows), **fill_of(view.gbuffer, shadows)}
         for f, (vis, _) in zip(g.filters, results, strict=True):
-            label = f"{g.partition} {g.cascades}x{g.size}² {f.label(g.msaa)}"
+            label = f"{g.scheme} {g.cascades}x{g.size}² {f.label(g.msaa)}"
             params = {"partition": g.partition, "cascades": g.cascades, "shadow_size": g.size,
-                      "shadow_filter": f.name, "shadow_msaa": g.msaa}  # fmt: skip
+                      "shadow_filter": f.name, "shadow_msaa": g.msaa, **g.options}  # fmt: skip
             if f.name == "pcf":
                 params.update(pcf_kernel=f.kernel, pcf_radius=f.radius)
             if f.moments:

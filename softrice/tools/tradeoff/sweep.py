@@ -46,6 +46,12 @@ class Sweep:
     soft_rays: int = 16  # rays over the sun's disk per pixel of the soft truth
     filter_cascades: int = 4  # the filter grid runs SDSM with these cascades and map size
     filter_size: int = 1024
+    # SDSM (splits, balance, texel_shape) variants, hard lookups at the filter grid's maps
+    sdsm_schemes: tuple[tuple[str, str, str], ...] = (
+        ("adaptive", "depth", "square"), ("adaptive", "samples", "square"),
+        ("kmeans", "depth", "square"), ("log", "depth", "rectangular"),
+        ("adaptive", "depth", "rectangular"), ("kmeans", "depth", "rectangular"),
+    )  # fmt: skip
     pcf: tuple[tuple[str, float], ...] = (("poisson", 1.0), ("poisson", 1.5), ("poisson", 3.0),
                                           ("box", 1.0))  # fmt: skip
     moment_filters: tuple[str, ...] = ("vsm", "msm", "msm16")
