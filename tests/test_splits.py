@@ -510,6 +510,18 @@ def test_kmeans_moves_splits_toward_the_clusters_of_the_samples():
     assert sdsm_kmeans_splits(z, 3).counts.tolist() == [3, 4, 1]
 
 
+@pytest.mark.parametrize("n", [3, 8, 101])
+def test_kmeans_seeds_the_clusters_a_one_bin_start_lacks(n):
+    # one histogram bin: the start is one cluster; Lloyd seeds the other two at the samples
+    # farthest from its mean, so three distinct depths or more give three cascades
+    x = np.random.default_rng(n).normal(size=n)
+    z = np.exp(x)
+    s = sdsm_kmeans_splits(z, 3, bins=1)
+    assert s.cascades == 3 and s.counts.sum() == n
+    cost = kmeans_cost(x, kmeans_labels(z, s.splits))
+    assert optimal_kmeans_cost(x, 3) * (1 - 1e-9) <= cost < kmeans_cost(x, np.zeros(n, int))
+
+
 def test_kmeans_single_depth_and_nan_pixels():
     s = sdsm_kmeans_splits([np.nan, 4.0, 4.0, -1.0], 3)
     assert s.cascades == 1 and s.counts.tolist() == [2] and s.splits[0] == 4.0

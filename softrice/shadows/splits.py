@@ -436,8 +436,10 @@ def _lloyd_centres(x: np.ndarray, labels: np.ndarray, m: int) -> np.ndarray:
     centres = means[counts > 0]
     if centres.size < m:
         # the farthest samples first; distinct values only, so no centre is repeated
-        order = np.argsort(-np.abs(x - means[labels]), kind="stable")
-        extra = [v for v in dict.fromkeys(x[order].tolist()) if v not in set(centres.tolist())]
+        farthest = x[np.argsort(-np.abs(x - means[labels]), kind="stable")]
+        _, first = np.unique(farthest, return_index=True)
+        extra = farthest[np.sort(first)]
+        extra = extra[~np.isin(extra, centres)]
         centres = np.concatenate([centres, extra[: m - centres.size]])
     return np.sort(centres)
 
@@ -502,11 +504,8 @@ def sdsm_kmeans_splits(
 
     Parameters
     ----------
-    sample_depths : array_like
-        View depths of the visible samples in metres, any shape; non-finite and non-positive
-        entries (empty pixels) are ignored.
-    m : int
-        Largest number of cascades, 1 to ``MAX_CASCADES``.
+    sample_depths, m
+        As in :func:`sdsm_adaptive_splits`.
     iterations : int, optional
         Most Lloyd iterations, 0 (the starting clusters) to ``MAX_ITERATIONS``.
     bins : int, optional
