@@ -401,7 +401,9 @@ def visibility_at(points: SurfacePoints, frame, camera: Camera, light_direction)
         mesh=np.zeros((n, 1), np.int32),
     )
     at_points = dataclasses.replace(shadows, index=index)
-    st = build({k: v for k, v in frame.settings.items() if k in TABLE})
+    # the lookup's settings; stabilize is left out (frame.json records a Stabilization as
+    # the dict of its fields, which the table does not take back, and the lookup ignores it)
+    st = build({k: v for k, v in frame.settings.items() if k in TABLE and k != "stabilize"})
     vis = shadow_lookup(g, at_points, light_direction, st.shadows.shadow_filter,
                         **lookup_options(st.shadows, st.moments))  # fmt: skip
     return vis[:, 0]

@@ -108,6 +108,34 @@ def test_stabilised_cascades_stop_the_shimmer_of_a_strafe(box_scene):
     assert result["pssm", True] == 0.0 and result["sdsm", "full"] == 0.0
 
 
+def test_a_strafe_needs_no_fixed_basis_and_rectangular_texels_stabilise_too(box_scene):
+    # a strafe keeps the camera's forward, so the camera-following light basis does not
+    # turn: snapped, quantized boxes stop the shimmer in it; rectangular boxes per axis
+    from softrice.shadows.stabilize import Stabilization
+
+    path = motion.camera_path(box_scene.camera, "strafe", 3, amount=0.05)
+    camera_basis = Stabilization(snap=True, quantize=2.0**0.25, hysteresis=0.25)
+    result = {}
+    for shape, stabilize in (("square", "none"), ("square", camera_basis),
+                             ("rectangular", "none"), ("rectangular", "full"),
+                             ("rectangular", camera_basis)):  # fmt: skip
+        clip = motion.render_path(
+            box_scene,
+            path,
+            97,
+            55,
+            shadow_filter="hard",
+            cascades=2,
+            shadow_size=256,
+            stabilize=stabilize,
+            texel_shape=shape,
+        )
+        result[shape, stabilize] = motion.shimmer(clip)["shimmer"]
+    assert result["square", "none"] > 0.0 and result["rectangular", "none"] > 0.0
+    assert result["square", camera_basis] == 0.0
+    assert result["rectangular", "full"] == 0.0 and result["rectangular", camera_basis] == 0.0
+
+
 def test_save_writes_frames_and_a_looping_gif(box_scene, tmp_path):
     path = motion.camera_path(box_scene.camera, "turn", 3)
     clip = motion.render_path(box_scene, path, 33, 21, shadow_filter="hard")
