@@ -9,7 +9,9 @@ usual cures (Valient, "Stable Rendering of Cascaded Shadow Maps", ShaderX6, 2008
 each one a switch of :class:`Stabilization`:
 
 * ``fixed_basis``: light space from world axes (``cascades.fixed_light_basis``) instead of
-  the camera's projected forward, so a camera turn does not turn the texel grid.
+  the camera's projected forward, so a camera turn does not turn the texel grid. (Without
+  it the other steps still hold the grid while the camera only translates, as a strafe
+  does; docs/techniques.md, "Stabilising SDSM", measures both bases.)
 * ``snap``: the box's corner moved by less than a texel onto whole texels of light space,
   so a translated box has the same grid.
 * ``quantize``: the box's half-width rounded up to the next power of ``quantize`` (say
