@@ -201,7 +201,7 @@ def _shadow_stage(
     if s.moments:
         t = time.perf_counter()
         progress(f"shadow filter: {s.shadow_filter} moments, blur sigma {m.shadow_blur} texels")
-        render_moment_maps(shadows, s.shadow_filter, m.shadow_blur)
+        render_moment_maps(shadows, s.shadow_filter, m.shadow_blur, m.evsm_exponents)
         timings["shadow_filter"] = time.perf_counter() - t
     t = time.perf_counter()
     progress(f"shadow lookup: {s.shadow_filter}")
@@ -284,6 +284,12 @@ def render(
     moment_depth_bias: float = 1e-4,
     vsm_min_variance: float = 1e-5,
     vsm_bleeding: float = 0.0,
+    msm_bound: str = "hamburger",
+    msm_bleeding: float = 0.0,
+    evsm_exponent: float = 40.0,
+    evsm_negative_exponent: float = 5.0,
+    evsm_min_variance: float = 1e-8,
+    evsm_bleeding: float = 0.0,
     obscurance_radius: float | None = None,
     obscurance_samples: int = 32,
     obscurance_ramp: str = "continuous",

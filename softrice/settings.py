@@ -64,11 +64,12 @@ STAGES: dict[str, tuple[str, str]] = {
         "https://doi.org/10.1145/1944745.1944761).",
     ),
     "moments": (
-        "shadows: filterable moment maps (vsm, msm, msm16)",
+        "shadows: filterable moment maps (vsm, msm, msm16, evsm2, evsm4)",
         "The shadow maps store moments of depth, which may be anti-aliased and blurred "
         "before the lookup (softrice/shadows/filterable.py; lessons 09-12; VSM: "
         "https://doi.org/10.1145/1111411.1111440, MSM: "
-        "https://doi.org/10.1145/2699276.2699277).",
+        "https://doi.org/10.1145/2699276.2699277, EVSM: Lauritzen and McCool, Layered "
+        "Variance Shadow Maps, GI 2008).",
     ),
     "obscurance": (
         "obscurance: volumetric ambient occlusion",
@@ -82,9 +83,10 @@ STAGES: dict[str, tuple[str, str]] = {
     ),
 }
 
-SHADOWED = ("hard", "pcf", "vsm", "msm", "msm16")  # every shadow_filter but None
+SHADOWED = ("hard", "pcf", "vsm", "msm", "msm16", "evsm2", "evsm4")  # all shadow_filters but None
 COMPARING = ("hard", "pcf")  # the depth-comparison filters (softrice/shadows/pcf.py)
-MOMENTS = ("vsm", "msm", "msm16")  # the filterable ones (softrice/shadows/filterable.py)
+MOMENTS = ("vsm", "msm", "msm16", "evsm2", "evsm4")  # the filterable ones (filterable.py)
+EVSM = ("evsm2", "evsm4")  # exponential VSM (softrice/shadows/evsm.py)
 
 
 @dataclass(frozen=True)
@@ -198,7 +200,9 @@ OPTIONS: tuple[Option, ...] = (
            "hard (one depth comparison, stair-stepped edges), pcf (percentage-closer "
            "filtering: many comparisons averaged), vsm (variance shadow maps: two filtered "
            "moments, leaks light where occluders overlap), msm (moment shadow maps: four "
-           "moments, leaks much less than vsm) or msm16 (msm stored in 16 bits)",
+           "moments, leaks much less than vsm), msm16 (msm stored in 16 bits), evsm2 "
+           "(exponential vsm: two moments of exp(c depth), leaks less than vsm) or evsm4 "
+           "(also the moments of -exp(-c depth))",
            ("shadows",), choices=(None, *SHADOWED)),
     Option("partition", str, "sdsm", "how cascades are fitted: pssm splits the view frustum "
            "by distance, sdsm fits each map tightly around the pixels the camera sees (finer "
@@ -211,7 +215,7 @@ OPTIONS: tuple[Option, ...] = (
            metavar="TEXELS"),
     Option("blend", float, 0.0, "width of the fade between neighbouring cascades, as a "
            "fraction of a cascade (0 = a visible seam)", ("shadows",), 0.0, 0.5,
-           applies=("shadow_filter", COMPARING), metavar="FRACTION"),
+           applies=("shadow_filter", SHADOWED), metavar="FRACTION"),
     Option("lam", float, 0.5, "split positions from uniform (0) to logarithmic (1)",
            ("shadows",), 0.0, 1.0, applies=("partition", ("pssm",)), metavar="LAMBDA"),
     Option("stabilize", str, "none", "keep the shadow maps' texel grid still while the camera "
@@ -258,6 +262,25 @@ OPTIONS: tuple[Option, ...] = (
     Option("vsm_bleeding", float, 0.0, "light-bleeding reduction, trades leaks for darker "
            "penumbrae", ("moments",), 0.0, 0.99, applies=("shadow_filter", ("vsm",)),
            metavar="AMOUNT"),
+    Option("msm_bound", str, "hamburger", "the moment problem that bounds the shadow: "
+           "hamburger (depths anywhere) or hausdorff (depths in [0, 1]: a tighter bound)",
+           ("moments",), choices=("hamburger", "hausdorff"),
+           applies=("shadow_filter", ("msm", "msm16"))),
+    Option("msm_bleeding", float, 0.0, "light-bleeding reduction of msm (visibilities up to "
+           "this become 0), trades leaks for darker penumbrae", ("moments",), 0.0, 0.99,
+           applies=("shadow_filter", ("msm", "msm16")), metavar="AMOUNT"),
+    Option("evsm_exponent", float, 40.0, "exponent c of evsm's positive warp exp(c (2 depth "
+           "- 1)): larger leaks less; at most 42, where the squared warp still fits float32",
+           ("moments",), 0.0, 42.0, lo_open=True, applies=("shadow_filter", EVSM),
+           metavar="C"),
+    Option("evsm_negative_exponent", float, 5.0, "exponent of evsm4's negative warp "
+           "-exp(-c (2 depth - 1))", ("moments",), 0.0, 42.0, lo_open=True,
+           applies=("shadow_filter", ("evsm4",)), metavar="C"),
+    Option("evsm_min_variance", float, 1e-8, "smallest depth variance in evsm's bounds, "
+           "carried through the warp's slope", ("moments",), 0.0,
+           applies=("shadow_filter", EVSM), metavar="VARIANCE"),
+    Option("evsm_bleeding", float, 0.0, "light-bleeding reduction of evsm, as vsm's",
+           ("moments",), 0.0, 0.99, applies=("shadow_filter", EVSM), metavar="AMOUNT"),
     # obscurance
     Option("obscurance", str, None, "none, ls (line sampling: exact on average, noisy with few "
            "samples), as (area sampling: mean and spread of the depths under the sphere's "
@@ -386,7 +409,7 @@ class ShadowSettings:
 
     @property
     def moments(self) -> bool:
-        """Whether the filter reads moment maps (vsm, msm, msm16) instead of depths."""
+        """Whether the filter reads moment maps (vsm, msm, msm16, evsm2, evsm4), not depths."""
         return self.shadow_filter in MOMENTS
 
 
@@ -400,6 +423,17 @@ class MomentSettings:
     moment_depth_bias: float
     vsm_min_variance: float
     vsm_bleeding: float
+    msm_bound: str
+    msm_bleeding: float
+    evsm_exponent: float
+    evsm_negative_exponent: float
+    evsm_min_variance: float
+    evsm_bleeding: float
+
+    @property
+    def evsm_exponents(self) -> tuple[float, float]:
+        """EVSM's positive and negative warp exponents."""
+        return self.evsm_exponent, self.evsm_negative_exponent
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,18 @@
 """Filterable shadow maps: moment maps per cascade, and their filtered lookup.
 
 A depth map cannot be filtered: the average of two depths is a depth where there is no
-surface. Moments can: VSM stores ``(z, z^2)`` and MSM ``(z, z^2, z^3, z^4)`` per texel, and
+surface. Moments can: VSM stores ``(z, z^2)``, MSM ``(z, z^2, z^3, z^4)`` and EVSM the first
+two moments of exponentially warped depths (two or four numbers) per texel, and
 any linear filter of them — the MSAA resolve over a texel's samples, a Gaussian blur,
 bilinear interpolation — is the moments of the *distribution* of depths in the filter's
 footprint. The lookup then bounds the fraction of that distribution in front of the
-fragment: Chebyshev's inequality for VSM (``vsm.py``), the Hamburger or Hausdorff moment
-problem for MSM (``msm.py``).
+fragment: Chebyshev's inequality for VSM (``vsm.py``) and EVSM (``evsm.py``), the Hamburger
+or Hausdorff moment problem for MSM (``msm.py``).
+
+Between cascades the lookup blends as the depth comparisons do
+(``cascades.cascade_visibility``): in the last ``blend`` fraction of a partition's depth
+interval the visibility fades linearly into the next cascade's, so the seam where the
+resolution (and with it the filter width in metres) changes does not show.
 
 Per cascade: the shadow map is rasterized with ``shadow_msaa`` samples per texel, every
 sample's window depth becomes its moments, the samples are averaged (``filtering``'s MSAA
@@ -27,10 +33,18 @@ if TYPE_CHECKING:
     from softrice.gbuffer import GBuffer
     from softrice.shadows.cascades import Cascade, CascadeSet
 
-TECHNIQUES = ("vsm", "msm", "msm16")
+TECHNIQUES = ("vsm", "msm", "msm16", "evsm2", "evsm4")
+MSM_BOUNDS = ("hamburger", "hausdorff")
+#: EVSM's warp exponents when none are given (MJP's Shadows sample's defaults).
+EVSM_EXPONENTS = (40.0, 5.0)
 
 
-def moment_map(depth_samples: np.ndarray, technique: str, sigma: float) -> np.ndarray:
+def moment_map(
+    depth_samples: np.ndarray,
+    technique: str,
+    sigma: float,
+    evsm_exponents: tuple[float, float] = EVSM_EXPONENTS,
+) -> np.ndarray:
     """(S, H, W) window depths of a map's samples -> (H, W, k) filtered moments.
 
     Moments of every sample, their mean per texel (MSAA resolve), a Gaussian blur of
@@ -40,10 +54,12 @@ def moment_map(depth_samples: np.ndarray, technique: str, sigma: float) -> np.nd
     ----------
     depth_samples : numpy.ndarray
         (S, H, W) window depths, S MSAA samples per texel.
-    technique : {"vsm", "msm", "msm16"}
-        Two moments (VSM) or four (MSM, float32 or 16-bit).
+    technique : {"vsm", "msm", "msm16", "evsm2", "evsm4"}
+        Two moments (VSM), four (MSM, float32 or 16-bit) or two or four warped ones (EVSM).
     sigma : float
         Gaussian blur in texels (0: none).
+    evsm_exponents : tuple of float, optional
+        EVSM's positive and negative warp exponents.
 
     Returns
     -------
@@ -67,9 +83,12 @@ def moment_map(depth_samples: np.ndarray, technique: str, sigma: float) -> np.nd
     [0.4, 0.2]
     """
     from softrice import filtering, msm, vsm
+    from softrice.shadows import evsm
 
     if technique == "vsm":
         b = vsm.moments(depth_samples)
+    elif technique in ("evsm2", "evsm4"):
+        b = evsm.moments(depth_samples, *evsm_exponents, components=int(technique[-1]))
     else:
         b = msm.moments(depth_samples, dtype=np.float32)
     b = filtering.msaa_resolve(b).astype(np.float32)
@@ -80,7 +99,12 @@ def moment_map(depth_samples: np.ndarray, technique: str, sigma: float) -> np.nd
     return b
 
 
-def render_moment_maps(shadows: CascadeSet, technique: str, sigma: float) -> None:
+def render_moment_maps(
+    shadows: CascadeSet,
+    technique: str,
+    sigma: float,
+    evsm_exponents: tuple[float, float] = EVSM_EXPONENTS,
+) -> None:
     """Turn every used cascade's map (rendered with ``build_cascades(samples=...)``; its
     ``depth`` is (S, size, size) with MSAA) into filtered moments, ``cascade.moments``.
 
@@ -88,10 +112,12 @@ def render_moment_maps(shadows: CascadeSet, technique: str, sigma: float) -> Non
     ----------
     shadows : CascadeSet
         The cascades; skipped ones are left alone.
-    technique : {"vsm", "msm", "msm16"}
+    technique : {"vsm", "msm", "msm16", "evsm2", "evsm4"}
         As in :func:`moment_map`.
     sigma : float
         Gaussian blur in texels, in [0, 32].
+    evsm_exponents : tuple of float, optional
+        EVSM's warp exponents (the lookup must use the same ones).
 
     Examples
     --------
@@ -108,7 +134,7 @@ def render_moment_maps(shadows: CascadeSet, technique: str, sigma: float) -> Non
         if c.skipped or c.depth is None:
             continue
         samples = c.depth if c.depth.ndim == 3 else c.depth[None]
-        c.moments = moment_map(samples, technique, sigma)
+        c.moments = moment_map(samples, technique, sigma, evsm_exponents)
 
 
 def bilinear(moments: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -228,6 +254,13 @@ def moment_visibility(
     depth_bias: float = 1e-4,
     min_variance: float = 1e-5,
     bleeding: float = 0.0,
+    *,
+    blend: float = 0.0,
+    msm_bound: str = "hamburger",
+    msm_bleeding: float = 0.0,
+    evsm_exponents: tuple[float, float] = EVSM_EXPONENTS,
+    evsm_min_variance: float = 1e-8,
+    evsm_bleeding: float = 0.0,
 ) -> np.ndarray:
     """Light visibility (H, W) float32 in [0, 1] from the cascades' moment maps.
 
@@ -236,9 +269,14 @@ def moment_visibility(
     ``alpha``: MSM's moment bias (default 3e-5 for "msm16", 3e-6 for "msm"); ``depth_bias``
     (window depth) is subtracted from the fragment depth: at z_f equal to the stored depth
     MSM is singular and a surface shadows itself (``benchmarks/RESULTS.md`` has the error of
-    the default against ray-traced truth); VSM uses ``min_variance`` and the light-bleeding
-    reduction ``bleeding``. Surfaces facing away from the light get 0; empty pixels NaN.
-    Lessons 09 to 11 show the lookups.
+    the default against ray-traced truth); ``msm_bound``: the Hamburger (depths anywhere) or
+    the Hausdorff (depths in [0, 1]) bound; ``msm_bleeding``: the light-bleeding reduction
+    on MSM's visibility, as MJP's sample applies it to Peters' result. VSM uses
+    ``min_variance`` and the light-bleeding reduction ``bleeding``; EVSM its own
+    (``evsm.evsm_visibility``) and the exponents its maps were built with. ``blend``: the
+    blend band between cascades (module docstring; the cascades must have been built with
+    it, ``build_cascades(blend=...)``, to cover the band). Surfaces facing away from the
+    light get 0; empty pixels NaN. Lessons 09 to 11 show the lookups.
 
     Parameters
     ----------
@@ -248,7 +286,7 @@ def moment_visibility(
         The cascades with their ``moments`` (:func:`render_moment_maps`).
     light_direction : numpy.ndarray
         (3,) the way the light travels (world).
-    technique : {"vsm", "msm", "msm16"}
+    technique : {"vsm", "msm", "msm16", "evsm2", "evsm4"}
         The moments the maps hold.
     alpha : float or None, optional
         MSM's moment bias (None: the default above).
@@ -258,6 +296,18 @@ def moment_visibility(
         VSM's lower bound of the variance.
     bleeding : float, optional
         VSM's light-bleeding reduction in [0, 1).
+    blend : float, optional
+        The blend band, a fraction of each partition in [0, 0.5].
+    msm_bound : {"hamburger", "hausdorff"}, optional
+        MSM's bound (``msm.hamburger`` or ``msm.hausdorff``).
+    msm_bleeding : float, optional
+        MSM's light-bleeding reduction in [0, 1) (0: off).
+    evsm_exponents : tuple of float, optional
+        The warp exponents of the EVSM maps.
+    evsm_min_variance : float, optional
+        EVSM's variance floor in window-depth units squared.
+    evsm_bleeding : float, optional
+        EVSM's light-bleeding reduction in [0, 1).
 
     Returns
     -------
@@ -268,6 +318,8 @@ def moment_visibility(
     ----------
     .. [1] W. Donnelly and A. Lauritzen, I3D 2006, and C. Peters and R. Klein, I3D 2015:
        see :func:`moment_map`.
+    .. [2] A. Lauritzen and M. McCool, "Layered Variance Shadow Maps", Graphics Interface
+       2008 (EVSM).
 
     Examples
     --------
@@ -283,22 +335,59 @@ def moment_visibility(
     >>> bool(v.min() >= 0.0 and v.max() <= 1.0)
     True
     """
-    from softrice import msm, vsm
+    from softrice.shadows.cascades import _blend_band, _blend_weight
 
+    validation.choice(technique, "technique", TECHNIQUES)
+    validation.choice(msm_bound, "msm_bound", MSM_BOUNDS)
+    blend = validation.number(blend, "blend", 0.0, 0.5)
+    validation.number(msm_bleeding, "msm_bleeding", 0.0, 1.0, hi_open=True)
     if alpha is None:
         alpha = 3e-5 if technique == "msm16" else 3e-6
+    options = {
+        "alpha": alpha, "depth_bias": depth_bias, "min_variance": min_variance,
+        "bleeding": bleeding, "msm_bound": msm_bound, "msm_bleeding": msm_bleeding,
+        "evsm_exponents": evsm_exponents, "evsm_min_variance": evsm_min_variance,
+        "evsm_bleeding": evsm_bleeding,
+    }  # fmt: skip
     out = np.full(gbuffer.mask.shape, np.nan, np.float32)
-    to_light = -np.asarray(light_direction, np.float64)
-    to_light /= np.linalg.norm(to_light)
+    looked_up = np.zeros(gbuffer.mask.shape, bool)
     for c in shadows.cascades:
         sel = shadows.index == c.index
-        if c.skipped or not sel.any():
-            continue
-        b, z_f = sample_cascade(gbuffer, c, sel, depth_bias)
-        if technique == "vsm":
-            vis = vsm.vsm_visibility(b, z_f, min_variance, bleeding)
-        else:
-            vis = 1.0 - msm.hamburger(b, z_f, alpha)
-        facing = gbuffer.normal[sel].astype(np.float64) @ to_light > 0
-        out[sel] = np.where(facing, np.clip(vis, 0.0, 1.0), 0.0)
+        if not c.skipped and sel.any():
+            out[sel] = _cascade_visibility(gbuffer, c, sel, technique, **options)
+            looked_up |= sel
+    if blend > 0.0 and len(shadows.cascades) > 1:
+        view_depth = gbuffer.view_depth
+        nxt = _blend_band(view_depth, shadows.index, shadows.splits, blend)
+        w = _blend_weight(view_depth, shadows.index, shadows.splits, blend)
+        for c in shadows.cascades:
+            sel = nxt == c.index
+            if not c.skipped and sel.any():
+                vis_next = _cascade_visibility(gbuffer, c, sel, technique, **options)
+                out[sel] = (1 - w[sel]) * out[sel] + w[sel] * vis_next
+    to_light = -np.asarray(light_direction, np.float64)
+    to_light /= np.linalg.norm(to_light)
+    facing = gbuffer.normal[looked_up].astype(np.float64) @ to_light > 0
+    out[looked_up] = np.where(facing, out[looked_up], 0.0)
     return out
+
+
+def _cascade_visibility(
+    gbuffer: GBuffer, cascade: Cascade, sel: np.ndarray, technique: str, **o
+) -> np.ndarray:
+    """Visibility (N,) float64 in [0, 1] of the pixels ``sel`` in one cascade's moment map."""
+    from softrice import msm, vsm
+    from softrice.shadows import evsm
+
+    b, z_f = sample_cascade(gbuffer, cascade, sel, o["depth_bias"])
+    if technique == "vsm":
+        vis = vsm.vsm_visibility(b, z_f, o["min_variance"], o["bleeding"])
+    elif technique in ("evsm2", "evsm4"):
+        vis = evsm.evsm_visibility(b, z_f, *o["evsm_exponents"], o["evsm_min_variance"],
+                                   o["evsm_bleeding"])  # fmt: skip
+    else:
+        bound = msm.hausdorff if o["msm_bound"] == "hausdorff" else msm.hamburger
+        vis = 1.0 - bound(b, z_f, o["alpha"])
+        if o["msm_bleeding"] > 0.0:
+            vis = vsm.reduce_light_bleeding(vis, o["msm_bleeding"])
+    return np.clip(vis, 0.0, 1.0)

@@ -3,8 +3,8 @@
 One entry point for every filter, so the pipeline and anything that looks up shadows at
 other points (``softrice.motion`` evaluates fixed surface points under each frame's
 cascades) dispatch the same way: ``"hard"`` and ``"pcf"`` compare depths
-(``cascades.cascade_visibility`` with ``pcf.py``), ``"vsm"``, ``"msm"`` and ``"msm16"``
-read the filtered moment maps (``filterable.moment_visibility``; the maps must have been
+(``cascades.cascade_visibility`` with ``pcf.py``), ``"vsm"``, ``"msm"``, ``"msm16"``,
+``"evsm2"`` and ``"evsm4"`` read the filtered moment maps (``filterable.moment_visibility``; the maps must have been
 built with ``filterable.render_moment_maps``).
 """
 
@@ -25,6 +25,9 @@ def lookup_options(shadows, moments) -> dict:
         "seed": shadows.seed, "msm_alpha": moments.msm_alpha,
         "moment_depth_bias": moments.moment_depth_bias,
         "vsm_min_variance": moments.vsm_min_variance, "vsm_bleeding": moments.vsm_bleeding,
+        "msm_bound": moments.msm_bound, "msm_bleeding": moments.msm_bleeding,
+        "evsm_exponents": moments.evsm_exponents,
+        "evsm_min_variance": moments.evsm_min_variance, "evsm_bleeding": moments.evsm_bleeding,
     }  # fmt: skip
 
 
@@ -44,6 +47,11 @@ def shadow_lookup(
     moment_depth_bias: float = 1e-4,
     vsm_min_variance: float = 1e-5,
     vsm_bleeding: float = 0.0,
+    msm_bound: str = "hamburger",
+    msm_bleeding: float = 0.0,
+    evsm_exponents: tuple[float, float] = (40.0, 5.0),
+    evsm_min_variance: float = 1e-8,
+    evsm_bleeding: float = 0.0,
 ) -> np.ndarray:
     """Light visibility (H, W) float32 in [0, 1] of every G-buffer pixel (NaN where empty).
 
@@ -55,12 +63,14 @@ def shadow_lookup(
         Built cascades whose ``index`` gives each point's cascade.
     light_direction : (3,) array_like
         The way the light travels.
-    shadow_filter : {"hard", "pcf", "vsm", "msm", "msm16"}
+    shadow_filter : {"hard", "pcf", "vsm", "msm", "msm16", "evsm2", "evsm4"}
         The comparison or the moment technique.
     blend, pcf_kernel, pcf_radius, pcf_taps, bias, seed
         Depth-comparison options (``cascades.cascade_visibility``, ``pcf.py``).
-    msm_alpha, moment_depth_bias, vsm_min_variance, vsm_bleeding
+    msm_alpha, moment_depth_bias, vsm_min_variance, vsm_bleeding, msm_bound, msm_bleeding
         Moment options (``filterable.moment_visibility``).
+    evsm_exponents, evsm_min_variance, evsm_bleeding
+        EVSM's options (``filterable.moment_visibility``; the exponents of its maps).
 
     Returns
     -------
@@ -71,6 +81,9 @@ def shadow_lookup(
         return moment_visibility(
             gbuffer, shadows, light_direction, shadow_filter, alpha=msm_alpha,
             depth_bias=moment_depth_bias, min_variance=vsm_min_variance, bleeding=vsm_bleeding,
+            blend=blend, msm_bound=msm_bound, msm_bleeding=msm_bleeding,
+            evsm_exponents=evsm_exponents, evsm_min_variance=evsm_min_variance,
+            evsm_bleeding=evsm_bleeding,
         )  # fmt: skip
     if shadow_filter not in ("hard", "pcf"):
         valid = ", ".join(("hard", "pcf", *TECHNIQUES))

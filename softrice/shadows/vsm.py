@@ -96,13 +96,13 @@ def _chebyshev(b1, b2, z_f, min_variance, out):
         elif z <= m:
             out[i] = 1.0
         else:
-            var = max(m2 - m * m, min_variance)
+            var = max(m2 - m * m, min_variance[i])
             d = z - m
             out[i] = var / (var + d * d)
 
 
 def chebyshev(
-    b: np.ndarray, z_f: np.ndarray | float, min_variance: float = 1e-5, dtype=None
+    b: np.ndarray, z_f: np.ndarray | float, min_variance: float | np.ndarray = 1e-5, dtype=None
 ) -> np.ndarray:
     """The one-sided Chebyshev upper bound ``p_max`` on the visibility ``P(z >= z_f)``.
 
@@ -111,8 +111,10 @@ def chebyshev(
     (z_f - b1)**2)`` for ``z_f > b1``, exactly 1 for ``z_f <= b1``. Values in ``(0, 1]``
     (NaN where an input is not finite, see the module docstring). ``dtype``: the precision of
     the arithmetic and of the result; default the dtype of ``b`` when it is float32 or
-    float64, else float64. ``min_variance >= 0``; with 0 a single-depth texel gives exactly 0
-    behind it (``sigma2`` may then be 0, but ``z_f - b1 > 0`` there, so no 0/0).
+    float64, else float64. ``min_variance >= 0``, one number or one per fragment (an array
+    broadcastable like ``z_f``: EVSM scales it per fragment, ``evsm.py``); with 0 a
+    single-depth texel gives exactly 0 behind it (``sigma2`` may then be 0, but
+    ``z_f - b1 > 0`` there, so no 0/0).
 
     Parameters
     ----------
@@ -120,15 +122,15 @@ def chebyshev(
         ``(..., 2)`` (filtered) moments ``(E[z], E[z**2])`` of window depths.
     z_f : numpy.ndarray or float
         Fragment window depths, broadcastable to ``b.shape[:-1]``.
-    min_variance : float, optional
-        Lower bound of the variance, ``>= 0``.
+    min_variance : float or numpy.ndarray, optional
+        Lower bound of the variance, ``>= 0`` (an array: broadcastable to ``b.shape[:-1]``).
     dtype : {None, numpy.float32, numpy.float64}, optional
         Precision of the arithmetic and of the result (None: see above).
 
     Returns
     -------
     numpy.ndarray
-        ``p_max`` of shape ``broadcast(b.shape[:-1], z_f.shape)``.
+        ``p_max`` of shape ``broadcast(b.shape[:-1], z_f.shape, min_variance.shape)``.
 
     References
     ----------
@@ -149,20 +151,32 @@ def chebyshev(
     if dtype is None:
         dtype = b.dtype if b.dtype in _FLOATS else np.float64
     dt = validation.float_type(dtype)
-    mv = validation.number(min_variance, "min_variance", 0.0)
+    mv = _min_variance(min_variance)
     zf = np.asarray(z_f)
     try:
-        shape = np.broadcast_shapes(b.shape[:-1], zf.shape)
+        shape = np.broadcast_shapes(b.shape[:-1], zf.shape, mv.shape)
     except ValueError:
         raise ValueError(
-            f"z_f must broadcast to b.shape[:-1] = {b.shape[:-1]}, got shape {zf.shape}"
+            f"z_f and min_variance must broadcast to b.shape[:-1] = {b.shape[:-1]}, got "
+            f"shapes {zf.shape} and {mv.shape}"
         ) from None
     b1 = np.ascontiguousarray(np.broadcast_to(b[..., 0], shape), dtype=dt).ravel()
     b2 = np.ascontiguousarray(np.broadcast_to(b[..., 1], shape), dtype=dt).ravel()
     zz = np.ascontiguousarray(np.broadcast_to(zf, shape), dtype=dt).ravel()
+    floor = np.ascontiguousarray(np.broadcast_to(mv, shape), dtype=dt).ravel()
     out = np.empty(b1.shape, dt)
-    _chebyshev(b1, b2, zz, dt.type(mv), out)
+    _chebyshev(b1, b2, zz, floor, out)
     return out.reshape(shape)
+
+
+def _min_variance(min_variance) -> np.ndarray:
+    """``min_variance`` checked: one number or an array of numbers, all finite and >= 0."""
+    if np.ndim(min_variance) == 0:
+        return np.asarray(validation.number(min_variance, "min_variance", 0.0))
+    mv = validation.real_array(min_variance, "min_variance").astype(np.float64)
+    if not np.all(np.isfinite(mv) & (mv >= 0)):
+        raise ValueError("min_variance must hold finite numbers >= 0")
+    return mv
 
 
 def reduce_light_bleeding(p: np.ndarray | float, amount: float) -> np.ndarray:
