@@ -64,8 +64,9 @@ def test_help_explains_every_render_option(capsys):
     for flag in flags:
         assert flag in text, flag
     # ... and the help says what is valid, the default and when an option matters
-    assert "{none,hard,pcf,vsm,msm,msm16}" in text and "{none,ls,as,mbvo}" in text
-    assert "vsm/msm/msm16 only" in text and "ls only" in text and "mbvo only" in text
+    assert "{none,hard,pcf,vsm,msm,msm16,evsm2,evsm4}" in text and "{none,ls,as,mbvo}" in text
+    assert "vsm/msm/msm16/evsm2/evsm4 only" in text and "ls only" in text
+    assert "mbvo only" in text and "evsm4 only" in text and "{hamburger,hausdorff}" in text
     assert "default: 1280)" in text and "(default: sushi-bar)" in text
     assert "(a whole number from 1 to 8; default: 3)" in text  # --cascades: range and default
 

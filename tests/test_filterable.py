@@ -36,7 +36,7 @@ def truth():
     return scene, ray_traced_visibility(scene, frame.gbuffer)
 
 
-@pytest.mark.parametrize("technique", ["vsm", "msm", "msm16"])
+@pytest.mark.parametrize("technique", ["vsm", "msm", "msm16", "evsm2", "evsm4"])
 @pytest.mark.parametrize("msaa", [1, 4])
 def test_moment_shadows_follow_ground_truth(truth, technique, msaa):
     scene, ref = truth
@@ -77,3 +77,96 @@ def test_bad_moment_options_raise():
         sr.render(scene, 16, 16, shadow_filter="pcf", shadow_msaa=4)
     with pytest.raises(ValueError, match="shadow_blur"):
         sr.render(scene, 16, 16, shadow_filter="vsm", shadow_blur=-1.0)
+    with pytest.raises(ValueError, match=r"^evsm_exponent must be a number in \(0, 42\]"):
+        sr.render(scene, 16, 16, shadow_filter="evsm2", evsm_exponent=50.0)
+    with pytest.raises(ValueError, match="msm_bound must be one of 'hamburger', 'hausdorff'"):
+        sr.render(scene, 16, 16, shadow_filter="msm", msm_bound="stieltjes")
+    with pytest.raises(ValueError, match="msm_bleeding"):
+        sr.render(scene, 16, 16, shadow_filter="msm", msm_bleeding=1.0)
+
+
+# --- the blend band between cascades ---------------------------------------------------------
+
+
+def _wall_strip():
+    """A long wall on the ground under a slanted sun, and a G-buffer of ground points by hand:
+    rows run away from the camera (2 to 28 m), columns cross the wall's shadow edge at
+    x = 0.7 m, plus two columns far out at x = 0.7 -+ depth / 2 that widen the SDSM boxes as a
+    camera's frustum would (so the far cascade's texels are coarser across the edge too)."""
+    from softrice.gbuffer import GBuffer
+
+    ground = primitives.plane(size=80.0, subdivisions=2)
+    wall = _translate(primitives.box((0.4, 1.0, 40.0)), y=0.5)
+    camera = sr.Camera.look_at((0.7, 0.5, 0.0), (0.7, 0.5, -1.0), near=0.5, far=60.0)
+    light = sr.DirectionalLight((0.5, -1.0, 0.0))  # the wall's shadow ends at x = 0.2 + 0.5
+    scene = sr.Scene([ground, wall], camera, light, name="wall strip")
+    depth = np.linspace(2.0, 28.0, 1601)
+    offsets = np.linspace(-0.15, 0.15, 31)
+    x = 0.7 + np.concatenate([[-1.0], offsets, [1.0]])[None, :] * np.ones((depth.size, 1))
+    x[:, 0], x[:, -1] = 0.7 - depth / 2, 0.7 + depth / 2
+    z = -np.broadcast_to(depth[:, None], x.shape)
+    position = np.stack([x, np.zeros_like(x), z], axis=-1).astype(np.float32)
+    normal = np.broadcast_to(np.float32([0, 1, 0]), position.shape).copy()
+    view_depth = np.broadcast_to(depth[:, None], x.shape).astype(np.float32).copy()
+    ids = np.zeros(x.shape, np.int32)
+    g = GBuffer(position, normal, normal.copy(), view_depth, np.full(x.shape, 0.5, np.float32),
+                triangle=ids, mesh=ids)  # fmt: skip
+    return scene, g
+
+
+@pytest.mark.parametrize("technique", ["msm", "evsm4"])
+def test_moment_lookup_blends_across_the_cascade_seam(technique):
+    from softrice.shadows.cascades import _blend_band, build_cascades, cascade_visibility
+    from softrice.shadows.filterable import moment_visibility, render_moment_maps
+
+    scene, g = _wall_strip()
+    blend = 0.3
+    shadows = build_cascades(scene, g, 1.0, "sdsm", 2, 127, blend=blend)
+    render_moment_maps(shadows, technique, 1.0)
+    light = scene.light.direction
+    plain = moment_visibility(g, shadows, light, technique)
+    blended = moment_visibility(g, shadows, light, technique, blend=blend)
+    band = _blend_band(g.view_depth, shadows.index, shadows.splits, blend) >= 0
+    assert band.any() and not band.all()
+    # outside the band: the cascade's own lookup, to the bit
+    np.testing.assert_array_equal(blended[~band], plain[~band])
+    # the same band as the depth comparisons blend in
+    hard = cascade_visibility(g, shadows, light, "hard")
+    hard_blended = cascade_visibility(g, shadows, light, "hard", blend=blend)
+    assert not np.any((hard_blended != hard) & ~band)
+    # continuous across the seam: without the band the visibility jumps where the cascade
+    # changes (the far map's coarser texels blur the edge wider); with it, every step from
+    # one row to the next is small (the band is ~100 rows wide)
+    edge = slice(1, -1)  # the columns crossing the shadow edge
+    seam = np.flatnonzero(np.diff(shadows.index[:, 1]))
+    assert seam.size == 1
+    jumps_plain = np.abs(np.diff(plain[:, edge], axis=0))
+    jumps_blended = np.abs(np.diff(blended[:, edge], axis=0))
+    assert jumps_plain[seam[0]].max() > 0.15
+    assert jumps_blended.max() < 0.25 * jumps_plain[seam[0]].max()
+
+
+def test_msm_light_bleeding_reduction_and_the_hausdorff_bound_in_render(truth):
+    """msm_bleeding maps MSM's visibility v to clamp((v - a) / (1 - a)): 0 stays 0, 1 stays 1,
+    the order of pixels is kept; msm_bound="hausdorff" is never lighter than Hamburger
+    (a larger lower bound on the shadow)."""
+    scene, ref = truth
+    kw = {"cascades": 1, "shadow_size": 256, "shadow_filter": "msm", "shadow_blur": 2.0}
+    plain = sr.render(scene, 200, 120, **kw).visibility
+    mask = np.isfinite(plain)
+    for a in (0.1, 0.4):
+        reduced = sr.render(scene, 200, 120, msm_bleeding=a, **kw).visibility
+        v, r = plain[mask].astype(np.float64), reduced[mask].astype(np.float64)
+        assert np.all(r[v == 0] == 0) and np.all(r[v == 1] == 1)
+        order = np.argsort(v, kind="stable")
+        # monotone, to the float32 rounding of both images (pixels whose float32 v ties can
+        # differ in float64, 2 ulps of 1 apart after the rescale)
+        assert np.all(np.diff(r[order]) >= -2.5e-7)
+        np.testing.assert_allclose(r, np.clip((v - a) / (1 - a), 0, 1), atol=1e-6)
+        assert np.mean(r) < np.mean(v)
+    frame = sr.render(scene, 200, 120, msm_bound="hausdorff", **kw)
+    assert frame.settings["msm_bound"] == "hausdorff"
+    hausdorff = frame.visibility[mask]
+    # (on this scene the two differ by at most 3e-4: the tighter bound matters near depth 0)
+    assert np.all(hausdorff <= plain[mask] + 1e-6) and np.any(hausdorff < plain[mask] - 1e-4)
+    assert visibility_disagreement(frame.visibility, ref) < 0.06

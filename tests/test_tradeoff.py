@@ -79,8 +79,13 @@ def test_every_row_has_a_time_and_an_error(swept):
 def test_each_family_has_its_rows(swept):
     _, report = swept
     shadows = rows_of(report, "shadows")
-    # 3 partitions x 2 cascade counts x 2 sizes (hard) + pcf + 3 moment filters + reference
-    assert len(shadows) == 3 * 2 * 2 + 1 + 3 + 1
+    # 3 partitions x 2 cascade counts x 2 sizes (hard) + pcf + 5 moment filters + 2 MSM
+    # variants (Hausdorff, light-bleeding reduction) + reference
+    assert len(shadows) == 3 * 2 * 2 + 1 + 5 + 2 + 1
+    variants = {r["technique"].split(" ", 2)[2] for r in shadows if "msm " in r["technique"]}
+    assert variants >= {"msm hausdorff msaa1 blur0", "msm bleeding0.2 msaa1 blur0"}
+    row = next(r for r in shadows if "hausdorff" in r["technique"])
+    assert row["render"]["msm_bound"] == "hausdorff" and row["render"]["shadow_filter"] == "msm"
     assert {r["technique"] for r in rows_of(report, "obscurance")} >= {
         "ls 1", "ls 16", "ls 64", "as", "mbvo continuous", "mbvo slide",
         "exhaustive (reference)",

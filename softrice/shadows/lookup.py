@@ -4,8 +4,8 @@ One entry point for every filter, so the pipeline and anything that looks up sha
 other points (``softrice.motion`` evaluates fixed surface points under each frame's
 cascades) dispatch the same way: ``"hard"`` and ``"pcf"`` compare depths
 (``cascades.cascade_visibility`` with ``pcf.py``), ``"vsm"``, ``"msm"``, ``"msm16"``,
-``"evsm2"`` and ``"evsm4"`` read the filtered moment maps (``filterable.moment_visibility``; the maps must have been
-built with ``filterable.render_moment_maps``).
+``"evsm2"`` and ``"evsm4"`` read the filtered moment maps (``filterable.moment_visibility``;
+the maps must have been built with ``filterable.render_moment_maps``).
 """
 
 from __future__ import annotations

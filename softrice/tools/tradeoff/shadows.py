@@ -29,21 +29,30 @@ from softrice.tools.tradeoff.sweep import (
 class ShadowFilter:
     """One lookup on a cascade set: render kwargs of the filter and a short label."""
 
-    name: str  # "hard" | "pcf" | "vsm" | "msm" | "msm16"
+    name: str  # "hard" | "pcf" | "vsm" | "msm" | "msm16" | "evsm2" | "evsm4"
     kernel: str = "poisson"
     radius: float = 1.5
     blur: float = 0.0
+    bound: str = "hamburger"  # MSM's moment problem
+    bleeding: float = 0.0  # MSM's light-bleeding reduction
 
     @property
     def moments(self) -> bool:
-        return self.name in ("vsm", "msm", "msm16")
+        return self.name in ("vsm", "msm", "msm16", "evsm2", "evsm4")
 
     def label(self, msaa: int) -> str:
         if self.name == "pcf":
             return f"pcf {self.kernel} r{self.radius:g}"
         if self.moments:
-            return f"{self.name} msaa{msaa} blur{self.blur:g}"
+            extra = " hausdorff" if self.bound == "hausdorff" else ""
+            extra += f" bleeding{self.bleeding:g}" if self.bleeding else ""
+            return f"{self.name}{extra} msaa{msaa} blur{self.blur:g}"
         return self.name
+
+    def render_options(self) -> dict:
+        """The MSM options of this row that differ from ``render``'s defaults."""
+        options = {"msm_bound": self.bound} if self.bound != "hamburger" else {}
+        return options | ({"msm_bleeding": self.bleeding} if self.bleeding else {})
 
 
 @dataclass
@@ -75,6 +84,11 @@ def shadow_groups(sweep: Sweep) -> list[ShadowGroup]:
         group.filters += [
             ShadowFilter(m, blur=b) for m in sweep.moment_filters for b in sweep.blurs
         ]
+        group.filters += [
+            ShadowFilter("msm", blur=b, bound=bound, bleeding=bleeding)
+            for bound, bleeding in sweep.msm_variants
+            for b in sweep.blurs
+        ]
     return list(groups.values())
 
 
@@ -88,7 +102,8 @@ def _lookup(view: View, shadows, f: ShadowFilter) -> tuple[np.ndarray, float, fl
     if f.moments:
         t_filter = seconds(lambda: render_moment_maps(shadows, f.name, f.blur))
         t = time.perf_counter()
-        vis = moment_visibility(view.gbuffer, shadows, light, f.name, depth_bias=MSM_DEPTH_BIAS)
+        vis = moment_visibility(view.gbuffer, shadows, light, f.name, depth_bias=MSM_DEPTH_BIAS,
+                                msm_bound=f.bound, msm_bleeding=f.bleeding)  # fmt: skip
     else:
         t = time.perf_counter()
         vis = cascade_visibility(
@@ -178,7 +193,7 @@ def shadows_family(view: View, sweep: Sweep, progress) -> list[dict]:
             if f.name == "pcf":
                 params.update(pcf_kernel=f.kernel, pcf_radius=f.radius)
             if f.moments:
-                params["shadow_blur"] = f.blur
+                params.update(shadow_blur=f.blur, **f.render_options())
             errors = {**view_errors(vis, view), **density}
             rows.append(make_row("shadows", label, params, errors, render=dict(params)))
         progress("shadows", i + 1, len(groups) + sweep.reps, f"warm-up {g.partition} {g.size}²")

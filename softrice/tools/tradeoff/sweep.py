@@ -48,7 +48,8 @@ class Sweep:
     filter_size: int = 1024
     pcf: tuple[tuple[str, float], ...] = (("poisson", 1.0), ("poisson", 1.5), ("poisson", 3.0),
                                           ("box", 1.0))  # fmt: skip
-    moment_filters: tuple[str, ...] = ("vsm", "msm", "msm16")
+    moment_filters: tuple[str, ...] = ("vsm", "msm", "msm16", "evsm2", "evsm4")
+    msm_variants: tuple[tuple[str, float], ...] = (("hausdorff", 0.0), ("hamburger", 0.2))
     blurs: tuple[float, ...] = (0.0, 1.0)
     msaa: tuple[int, ...] = (1,)
     ls_samples: tuple[int, ...] = (1, 4, 16, 64, 256, 1000)
