@@ -1,7 +1,7 @@
 """Exponential variance shadow maps: VSM on exponentially warped depths (EVSM2, EVSM4).
 
-Lauritzen and McCool, "Layered Variance Shadow Maps", Graphics Interface 2008 (section 4,
-the exponential warp). A VSM (``vsm.py``) leaks light where two occluders at ``z1 < z2`` share
+Lauritzen and McCool, "Layered Variance Shadow Maps", Graphics Interface 2008 (the
+exponential warp). A VSM (``vsm.py``) leaks light where two occluders at ``z1 < z2`` share
 a filter footprint over a receiver at ``z3``: Chebyshev's bound sees the spread between ``z1``
 and ``z2`` as variance and lets ``z3`` through. The warp is any increasing function ``w(z)``:
 because it keeps the order of depths, ``P(z >= z_f) = P(w(z) >= w(z_f))``, and Chebyshev's
