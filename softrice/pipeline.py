@@ -28,6 +28,7 @@ from softrice.gbuffer import GBuffer, build_gbuffer
 from softrice.raster import RasterResult, rasterize, validate_size
 from softrice.scene import Scene
 from softrice.settings import (
+    BIAS_OPTIONS,
     DEFAULTS_RULE,
     TABLE,
     MomentSettings,
@@ -200,8 +201,10 @@ def _shadow_stage(
         timings[stage if stage.startswith("shadow") else f"shadow_{stage}"] = seconds
     if s.moments:
         t = time.perf_counter()
-        progress(f"shadow filter: {s.shadow_filter} moments, blur sigma {m.shadow_blur} texels")
-        render_moment_maps(shadows, s.shadow_filter, m.shadow_blur)
+        sigma = m.shadow_blur if m.shadow_blur_m is None else shadows.texels(m.shadow_blur_m)
+        shown = " / ".join(f"{x:.3g}" for x in np.atleast_1d(sigma))
+        progress(f"shadow filter: {s.shadow_filter} moments, blur sigma {shown} texels")
+        render_moment_maps(shadows, s.shadow_filter, sigma)
         timings["shadow_filter"] = time.perf_counter() - t
     t = time.perf_counter()
     progress(f"shadow lookup: {s.shadow_filter}")
@@ -252,8 +255,8 @@ def _settings(options: dict[str, object], bias: Bias | None) -> Settings:
     if bias is not None:
         if not isinstance(bias, Bias):
             raise ValueError(f"bias must be a softrice.shadows.pcf.Bias or None, got {bias!r}")
-        options.update(bias_constant=bias.constant, bias_slope=bias.slope,
-                       bias_normal=bias.normal)  # fmt: skip
+        options.update({name: getattr(bias, name.removeprefix("bias_"))
+                        for name in BIAS_OPTIONS})  # fmt: skip
     return build(options)
 
 
@@ -277,9 +280,12 @@ def render(
     pcf_kernel: str = "poisson",
     pcf_radius: float = 1.5,
     pcf_taps: int = 16,
+    pcf_radius_m: float | None = None,
+    pcf_tap: str = "point",
     bias: Bias | None = None,
     shadow_msaa: int = 1,
     shadow_blur: float = 1.0,
+    shadow_blur_m: float | None = None,
     msm_alpha: float | None = None,
     moment_depth_bias: float = 1e-4,
     vsm_min_variance: float = 1e-5,

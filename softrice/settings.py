@@ -231,6 +231,14 @@ OPTIONS: tuple[Option, ...] = (
            0.0, lo_open=True, applies=("shadow_filter", ("pcf",)), metavar="TEXELS"),
     Option("pcf_taps", int, 16, "comparisons per pixel", ("shadows",), 1, 256,
            applies=("shadow_filter", ("pcf",)), metavar="N"),
+    Option("pcf_radius_m", float, None, "kernel radius in metres of light space, converted "
+           "to texels per cascade (the penumbra keeps its width across cascade seams; at "
+           "most 32 texels)", ("shadows",), 0.0, lo_open=True, auto="pcf_radius in texels",
+           applies=("shadow_filter", ("pcf",)), metavar="METRES"),
+    Option("pcf_tap", str, "point", "what one comparison reads: the texel under it (point) or "
+           "the 2x2 texels around it weighted bilinearly (bilinear, a GPU comparison "
+           "sampler)", ("shadows",), choices=("point", "bilinear"),
+           applies=("shadow_filter", COMPARING)),
     Option("bias_constant", float, _BIAS.constant, "depth bias against shadow acne, in window "
            "depth units", ("shadows",), 0.0,
            applies=("shadow_filter", COMPARING), metavar="DEPTH"),
@@ -240,6 +248,16 @@ OPTIONS: tuple[Option, ...] = (
     Option("bias_normal", float, _BIAS.normal, "normal offset, the lookup point moved off "
            "the surface, in texels (too much detaches shadows: peter panning)", ("shadows",),
            0.0, applies=("shadow_filter", COMPARING), metavar="TEXELS"),
+    Option("bias_receiver_plane", bool, False, "compare each texel against the receiver's "
+           "tangent plane at that texel (receiver-plane depth bias; the slope bias then needs "
+           "no growth with the kernel)", ("shadows",), choices=(False, True),
+           applies=("shadow_filter", COMPARING)),
+    Option("bias_normal_grazing", bool, False, "scale the normal offset by 1 - N.L (full at "
+           "grazing light, none facing it)", ("shadows",), choices=(False, True),
+           applies=("shadow_filter", COMPARING)),
+    Option("bias_units", str, "texels", "units of the three biases: texels (constant in window "
+           "depth) or metres (all three world lengths, converted per cascade)", ("shadows",),
+           choices=("texels", "metres"), applies=("shadow_filter", COMPARING)),
     # filterable moment maps
     Option("shadow_msaa", int, 1, "samples per shadow-map texel, averaged as moments "
            "(anti-aliased shadow edges)", ("moments",), choices=(1, 4, 8),
@@ -247,6 +265,9 @@ OPTIONS: tuple[Option, ...] = (
     Option("shadow_blur", float, 1.0, "Gaussian blur of the moment maps, sigma in texels "
            "(soft edges; wide blurs leak light)", ("moments",), 0.0, 32.0,
            applies=("shadow_filter", MOMENTS), metavar="SIGMA"),
+    Option("shadow_blur_m", float, None, "Gaussian blur of the moment maps, sigma in metres "
+           "of light space, converted to texels per cascade (at most 32)", ("moments",), 0.0,
+           auto="shadow_blur in texels", applies=("shadow_filter", MOMENTS), metavar="METRES"),
     Option("msm_alpha", float, None, "moment bias that keeps the solve stable", ("moments",),
            0.0, 1.0, auto="3e-6, 3e-5 for msm16", applies=("shadow_filter", ("msm", "msm16")),
            metavar="ALPHA"),
@@ -285,8 +306,15 @@ OPTIONS: tuple[Option, ...] = (
 
 #: The table by name.
 TABLE: dict[str, Option] = {o.name: o for o in OPTIONS}
-#: The three table rows that ``render``'s ``bias`` (a ``pcf.Bias``) stands for.
-BIAS_OPTIONS = ("bias_constant", "bias_slope", "bias_normal")
+#: The table rows that ``render``'s ``bias`` (a ``pcf.Bias``) stands for.
+BIAS_OPTIONS = (
+    "bias_constant",
+    "bias_slope",
+    "bias_normal",
+    "bias_receiver_plane",
+    "bias_normal_grazing",
+    "bias_units",
+)  # the order of Bias's fields
 
 
 def defaults() -> dict[str, Any]:
@@ -374,15 +402,20 @@ class ShadowSettings:
     pcf_kernel: str
     pcf_radius: float
     pcf_taps: int
+    pcf_radius_m: float | None
+    pcf_tap: str
     bias_constant: float
     bias_slope: float
     bias_normal: float
+    bias_receiver_plane: bool
+    bias_normal_grazing: bool
+    bias_units: str
     seed: int
 
     @property
     def bias(self) -> Bias:
         """The depth-comparison biases as a ``pcf.Bias``."""
-        return Bias(self.bias_constant, self.bias_slope, self.bias_normal)
+        return Bias(*(getattr(self, name) for name in BIAS_OPTIONS))
 
     @property
     def moments(self) -> bool:
@@ -396,6 +429,7 @@ class MomentSettings:
 
     shadow_msaa: int
     shadow_blur: float
+    shadow_blur_m: float | None
     msm_alpha: float | None
     moment_depth_bias: float
     vsm_min_variance: float
@@ -573,7 +607,7 @@ DEFAULTS_RULE: str = _defaults_rule()
 
 
 def _kind_text(o: Option) -> str:
-    kinds = [{int: "int", float: "float", str: "str"}[o.kind]]
+    kinds = [{int: "int", float: "float", str: "str", bool: "bool"}[o.kind]]
     kinds += sorted({type(alias).__name__ for alias, _ in o.aliases})
     kinds += [t.__name__ for t in o.objects] + (["None"] if o.auto or None in o.choices else [])
     return ", ".join(kinds[:-1]) + " or " + kinds[-1] if len(kinds) > 1 else kinds[0]
@@ -615,7 +649,8 @@ def numpydoc_parameters(indent: str = "    ") -> str:
             head = "bias : pcf.Bias or None, default None"
             text = (f"Depth-comparison biases; None: Bias() = constant {_BIAS.constant:g} "
                     f"(window depth), slope {_BIAS.slope:g} and normal offset "
-                    f"{_BIAS.normal:g} (texels).{_applies_text(o)}")  # fmt: skip
+                    f"{_BIAS.normal:g} (texels); receiver_plane, normal_grazing and "
+                    f"units as the bias_* rows of the table.{_applies_text(o)}")  # fmt: skip
         else:
             head = f"{o.name} : {_kind_text(o)}, default {o.default!r}"
             text = f"{o.help[0].upper()}{o.help[1:]}. Valid: {o.describe()}.{_applies_text(o)}"

@@ -564,6 +564,38 @@ class CascadeSet:
         depth_range = np.array([1.0 if c.skipped else c.depth_range for c in self.cascades])
         return matrices, maps, texel, depth_range
 
+    def texels(self, metres: float, most: float = 32.0) -> np.ndarray:
+        """A light-space length in texels of each cascade, (C,) float64, at most ``most``.
+
+        Filter sizes and biases given in metres become per-cascade texel counts here, so
+        they mean the same distance on both sides of a cascade seam (skipped cascades: 0).
+
+        Parameters
+        ----------
+        metres : float
+            The length, ``>= 0``.
+        most : float, optional
+            The largest count returned (filters are bounded in texels).
+
+        Returns
+        -------
+        numpy.ndarray
+            (C,) ``min(metres / texel_world, most)``.
+
+        Examples
+        --------
+        >>> import softrice as sr
+        >>> scene = sr.builtin_scene("box-on-plane")
+        >>> frame = sr.render(scene, 32, 18, shadow_size=64, shadow_filter="hard",
+        ...                   obscurance=None)
+        >>> s = frame.shadows
+        >>> bool(np.allclose(s.texels(0.1), [0.1 / c.texel_world for c in s.cascades]))
+        True
+        """
+        metres = validation.number(metres, "metres", 0.0, unit="metres")
+        counts = [0.0 if c.skipped else metres / c.texel_world for c in self.cascades]
+        return np.minimum(np.array(counts, np.float64), most)
+
 
 def _splits(partition: str, camera, view_depth: np.ndarray, m: int, lam: float, scheme: str):
     from softrice.shadows.reduce import depth_bounds

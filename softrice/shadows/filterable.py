@@ -90,8 +90,9 @@ def render_moment_maps(shadows: CascadeSet, technique: str, sigma: float) -> Non
         The cascades; skipped ones are left alone.
     technique : {"vsm", "msm", "msm16"}
         As in :func:`moment_map`.
-    sigma : float
-        Gaussian blur in texels, in [0, 32].
+    sigma : float or numpy.ndarray
+        Gaussian blur in texels, in [0, 32]; or (C,) one per cascade
+        (``CascadeSet.texels`` of a blur in metres).
 
     Examples
     --------
@@ -103,12 +104,17 @@ def render_moment_maps(shadows: CascadeSet, technique: str, sigma: float) -> Non
     (64, 64, 4)
     """
     validation.choice(technique, "technique", TECHNIQUES)
-    validation.number(sigma, "shadow_blur", 0.0, 32.0, what="a sigma in [0, 32] texels")
-    for c in shadows.cascades:
+    sigmas = [float(s) for s in sigma] if np.ndim(sigma) else [sigma] * len(shadows.cascades)
+    if len(sigmas) != len(shadows.cascades):
+        raise ValueError(f"sigma must be one number or one per cascade "
+                         f"({len(shadows.cascades)}), got {len(sigmas)}")  # fmt: skip
+    for s in sigmas:
+        validation.number(s, "shadow_blur", 0.0, 32.0, what="a sigma in [0, 32] texels")
+    for c, s in zip(shadows.cascades, sigmas, strict=True):
         if c.skipped or c.depth is None:
             continue
         samples = c.depth if c.depth.ndim == 3 else c.depth[None]
-        c.moments = moment_map(samples, technique, sigma)
+        c.moments = moment_map(samples, technique, s)
 
 
 def bilinear(moments: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:

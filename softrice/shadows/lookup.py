@@ -22,6 +22,7 @@ def lookup_options(shadows, moments) -> dict:
     return {
         "blend": shadows.blend, "pcf_kernel": shadows.pcf_kernel,
         "pcf_radius": shadows.pcf_radius, "pcf_taps": shadows.pcf_taps, "bias": shadows.bias,
+        "pcf_radius_m": shadows.pcf_radius_m, "pcf_tap": shadows.pcf_tap,
         "seed": shadows.seed, "msm_alpha": moments.msm_alpha,
         "moment_depth_bias": moments.moment_depth_bias,
         "vsm_min_variance": moments.vsm_min_variance, "vsm_bleeding": moments.vsm_bleeding,
@@ -38,6 +39,8 @@ def shadow_lookup(
     pcf_kernel: str = "poisson",
     pcf_radius: float = 1.5,
     pcf_taps: int = 16,
+    pcf_radius_m: float | None = None,
+    pcf_tap: str = "point",
     bias=None,
     seed: int = 0,
     msm_alpha: float | None = None,
@@ -57,8 +60,9 @@ def shadow_lookup(
         The way the light travels.
     shadow_filter : {"hard", "pcf", "vsm", "msm", "msm16"}
         The comparison or the moment technique.
-    blend, pcf_kernel, pcf_radius, pcf_taps, bias, seed
-        Depth-comparison options (``cascades.cascade_visibility``, ``pcf.py``).
+    blend, pcf_kernel, pcf_radius, pcf_taps, pcf_radius_m, pcf_tap, bias, seed
+        Depth-comparison options (``cascades.cascade_visibility``, ``pcf.py``;
+        ``pcf_radius_m`` in metres, converted per cascade, wins over ``pcf_radius``).
     msm_alpha, moment_depth_bias, vsm_min_variance, vsm_bleeding
         Moment options (``filterable.moment_visibility``).
 
@@ -77,5 +81,6 @@ def shadow_lookup(
         raise ValueError(f"shadow_filter must be one of {valid}, got {shadow_filter!r}")
     return cascade_visibility(
         gbuffer, shadows, light_direction, shadow_filter, blend=blend, kernel=pcf_kernel,
-        radius=pcf_radius, taps=pcf_taps, bias=bias, seed=seed,
+        radius=pcf_radius, taps=pcf_taps, bias=bias, seed=seed, tap=pcf_tap,
+        radius_m=pcf_radius_m,
     )  # fmt: skip
