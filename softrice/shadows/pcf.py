@@ -32,7 +32,8 @@ Three refinements (``Bias`` fields, all off by default):
   map (the 2 x 2 system of MJP's ``ComputeReceiverPlaneDepthBias``, fed with surface
   tangents instead of screen derivatives). softrice evaluates the plane at the centre of
   the texel compared, where the map's depth was sampled, so a planar receiver meets its own
-  depth exactly and the reach term is not needed;
+  depth up to the rasterizer's sub-pixel snapping (half a step of 1/256 texel, times the
+  gradient: :data:`SNAP`), and the reach term is not needed;
 * **grazing normal offset**: the normal offset times ``1 - N.L`` (full at grazing light,
   none facing it), as in MJP's Shadows sample;
 * **metres**: ``units="metres"`` gives the constant, slope and normal biases in world
@@ -66,12 +67,16 @@ import numpy as np
 from numba import njit, prange
 
 from softrice import validation
+from softrice.raster import SUBPIXEL
 
 FILTERS = ("hard", "pcf")
 KERNELS = ("box", "poisson")
 TAPS = ("point", "bilinear")  # one texel per tap, or a 2 x 2 comparison
 BIAS_UNITS = ("texels", "metres")
 MAX_RADIUS = 32.0  # texels
+#: How far (texels) the rasterizer's sub-pixel snapping moves a shadow map's vertices in u
+#: and v: the receiver plane is lowered by that much of its gradient.
+SNAP = 0.5 / SUBPIXEL
 
 
 @dataclass(frozen=True)
@@ -316,7 +321,7 @@ def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     if not bilinear:
         i, j = int(np.floor(v)), int(np.floor(u))
         if plane:  # the receiver's plane at the texel's centre, where its depth was sampled
-            d = d + gu * (j + 0.5 - u) + gv * (i + 0.5 - v)
+            d = min(d + gu * (j + 0.5 - u) + gv * (i + 0.5 - v), 1.0)  # a GPU clamps depth
         return _compare(maps, c, i, j, size, d)
     x, y = u - 0.5, v - 0.5  # texel centres at whole numbers
     j0, i0 = int(np.floor(x)), int(np.floor(y))
@@ -325,7 +330,7 @@ def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     for di in range(2):
         for dj in range(2):
             w = (fx if dj else 1.0 - fx) * (fy if di else 1.0 - fy)
-            depth = d + gu * (dj - fx) + gv * (di - fy) if plane else d
+            depth = min(d + gu * (dj - fx) + gv * (di - fy), 1.0) if plane else d
             lit += w * _compare(maps, c, i0 + di, j0 + dj, size, depth)
     return lit
 
@@ -367,6 +372,7 @@ def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range,
             if plane:
                 limit = 100.0 * texel_world[c] / depth_range[c]  # as _depth_slope's clamp
                 gu, gv = _plane_gradient(matrices[c], nx, ny, nz, size, limit)
+                d -= (abs(gu) + abs(gv)) * SNAP  # the map's vertices were snapped
             ca, sa = 1.0, 0.0
             if rotate:  # a per-pixel rotation of the pattern, hashed from the pixel
                 h = (row * 73856093) ^ (col * 19349663) ^ (seed * 83492791)

@@ -4,6 +4,7 @@ anti-aliased image shows: the primary error), and a sun of finite size (penumbra
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from softrice import reference
+from softrice.shadows.pcf import Bias
 from softrice.tools.tradeoff.sweep import (
     EDGE_RADIUS,
     MSM_DEPTH_BIAS,
@@ -33,6 +35,7 @@ class ShadowFilter:
     kernel: str = "poisson"
     radius: float = 1.5
     blur: float = 0.0
+    variant: str = ""  # a key of PCF_VARIANTS: biases, taps and sizes beyond the defaults
 
     @property
     def moments(self) -> bool:
@@ -40,10 +43,40 @@ class ShadowFilter:
 
     def label(self, msaa: int) -> str:
         if self.name == "pcf":
-            return f"pcf {self.kernel} r{self.radius:g}"
+            return f"pcf {self.kernel} r{self.radius:g} {self.variant}".rstrip()
         if self.moments:
             return f"{self.name} msaa{msaa} blur{self.blur:g}"
         return self.name
+
+    def options(self, shadows) -> dict:
+        """The variant's render options on these cascades (see ``PCF_VARIANTS``)."""
+        if not self.variant:
+            return {}
+        texels = [c.texel_world for c in shadows.cascades if not c.skipped]
+        return PCF_VARIANTS[self.variant](self.radius, min(texels), max(texels))
+
+
+def _metres_bias(radius: float, finest: float, coarsest: float) -> dict:
+    b = Bias()
+    return {"bias": Bias(b.constant, round(b.slope * coarsest, 6), round(b.normal * coarsest, 6),
+                         units="metres")}  # fmt: skip
+
+
+_PLANE = Bias(0.0, 0.0, Bias().normal, receiver_plane=True)  # the plane and a normal offset
+
+#: PCF variants of the filter grid (``Sweep.pcf_variants``): name -> (radius in texels, the
+#: finest and the coarsest texel of the cascades in metres) -> render options; each changes
+#: one thing against the row without a variant. In metres: the radius of the finest cascade,
+#: the default biases of the coarsest (no cascade gets less bias than in texels).
+PCF_VARIANTS: dict[str, Callable[[float, float, float], dict]] = {
+    "plane": lambda r, fine, coarse: {"bias": _PLANE},
+    "plane only": lambda r, fine, coarse: {"bias": Bias(0.0, 0.0, 0.0, receiver_plane=True)},
+    "bilinear": lambda r, fine, coarse: {"pcf_tap": "bilinear"},
+    "plane bilinear": lambda r, fine, coarse: {"pcf_tap": "bilinear", "bias": _PLANE},
+    "grazing normal": lambda r, fine, coarse: {"bias": Bias(normal_grazing=True)},
+    "radius in metres": lambda r, fine, coarse: {"pcf_radius_m": round(r * fine, 6)},
+    "biases in metres": _metres_bias,
+}  # fmt: skip
 
 
 @dataclass
@@ -72,6 +105,8 @@ def shadow_groups(sweep: Sweep) -> list[ShadowGroup]:
             if not any(f.name == "hard" for f in group.filters):
                 group.filters.append(ShadowFilter("hard"))
             group.filters += [ShadowFilter("pcf", k, r) for k, r in sweep.pcf]
+            group.filters += [ShadowFilter("pcf", "poisson", 1.5, variant=v)
+                              for v in sweep.pcf_variants]  # fmt: skip
         group.filters += [
             ShadowFilter(m, blur=b) for m in sweep.moment_filters for b in sweep.blurs
         ]
@@ -90,10 +125,12 @@ def _lookup(view: View, shadows, f: ShadowFilter) -> tuple[np.ndarray, float, fl
         t = time.perf_counter()
         vis = moment_visibility(view.gbuffer, shadows, light, f.name, depth_bias=MSM_DEPTH_BIAS)
     else:
+        o = f.options(shadows)
         t = time.perf_counter()
         vis = cascade_visibility(
             view.gbuffer, shadows, light, "hard" if f.name == "hard" else "pcf",
-            kernel=f.kernel, radius=f.radius, taps=16, seed=0,
+            kernel=f.kernel, radius=f.radius, taps=16, seed=0, bias=o.get("bias"),
+            tap=o.get("pcf_tap", "point"), radius_m=o.get("pcf_radius_m"),
         )  # fmt: skip
     return vis, t_filter, time.perf_counter() - t
 
@@ -175,12 +212,19 @@ def shadows_family(view: View, sweep: Sweep, progress) -> list[dict]:
             label = f"{g.partition} {g.cascades}x{g.size}² {f.label(g.msaa)}"
             params = {"partition": g.partition, "cascades": g.cascades, "shadow_size": g.size,
                       "shadow_filter": f.name, "shadow_msaa": g.msaa}  # fmt: skip
+            render = True  # a preset cannot set bias: rows with one are not offered
             if f.name == "pcf":
                 params.update(pcf_kernel=f.kernel, pcf_radius=f.radius)
+                options = f.options(shadows)
+                params.update({k: v for k, v in options.items() if k != "bias"})
+                if "bias" in options:
+                    params["bias"] = dataclasses.asdict(options["bias"])
+                    render = False
             if f.moments:
                 params["shadow_blur"] = f.blur
             errors = {**view_errors(vis, view), **density}
-            rows.append(make_row("shadows", label, params, errors, render=dict(params)))
+            render = None if render is False else dict(params)
+            rows.append(make_row("shadows", label, params, errors, render=render))
         progress("shadows", i + 1, len(groups) + sweep.reps, f"warm-up {g.partition} {g.size}²")
 
     def group_task(g: ShadowGroup) -> Callable[[], dict]:

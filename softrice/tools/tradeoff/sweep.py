@@ -48,6 +48,10 @@ class Sweep:
     filter_size: int = 1024
     pcf: tuple[tuple[str, float], ...] = (("poisson", 1.0), ("poisson", 1.5), ("poisson", 3.0),
                                           ("box", 1.0))  # fmt: skip
+    # PCF poisson r1.5 with each new bias, tap or size (shadows.PCF_VARIANTS)
+    pcf_variants: tuple[str, ...] = ("plane", "plane only", "bilinear", "plane bilinear",
+                                     "grazing normal", "radius in metres",
+                                     "biases in metres")  # fmt: skip
     moment_filters: tuple[str, ...] = ("vsm", "msm", "msm16")
     blurs: tuple[float, ...] = (0.0, 1.0)
     msaa: tuple[int, ...] = (1,)
