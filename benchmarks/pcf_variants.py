@@ -1,12 +1,12 @@
 """PCF's biases, taps and sizes in metres on the sushi bar: only the tradeoff's filter rows.
 
-Runs the shadows family of ``softrice tradeoff`` with its partition grid and moment filters
-left out, so only the filter group is measured: SDSM 4 x 1024², the hard comparison, PCF
-poisson r1.5 (16 taps) and each of ``Sweep.pcf_variants`` (``shadows.PCF_VARIANTS``:
-receiver plane, bilinear taps, the grazing normal offset, the radius and the biases in
-metres), against the same truths as the report (pixel-area RMSE primary, soft sun, pixel
-centres; on the pixels that face the sun). Writes the usual tradeoff files to ``--out`` and
-prints one line per row.
+Runs the shadows family of ``softrice tradeoff`` without its partition grid, so only the
+filter group is measured: SDSM 4 x 1024², the hard comparison, PCF poisson r1.5 (16 taps)
+and each of ``Sweep.pcf_variants`` (``shadows.PCF_VARIANTS``: receiver plane, bilinear
+taps, the grazing normal offset, the radius and the biases in metres), and MSM blurred by
+1 texel and by 1 texel of the finest cascade in metres, against the same truths as the
+report (pixel-area RMSE primary, soft sun, pixel centres; on the pixels that face the sun).
+Writes the usual tradeoff files to ``--out`` and prints one Markdown row per setting.
 
 Usage::
 
@@ -29,7 +29,7 @@ def main() -> None:
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--out", default="pcf-variants-out")
     args = p.parse_args()
-    only_filters = dict(partitions=(), moment_filters=(), families=("shadows",))
+    only_filters = dict(partitions=(), moment_filters=("msm",), blurs=(1.0,), families=("shadows",))
     sweep = Sweep.quick(args.width, args.height, reps=args.reps, pcf=(("poisson", 1.5),),
                         **only_filters)  # fmt: skip
     report = tradeoff.run("sushi-bar", args.out, quick=True, progress=False, sweep=sweep)

@@ -240,14 +240,14 @@ OPTIONS: tuple[Option, ...] = (
            "sampler)", ("shadows",), choices=("point", "bilinear"),
            applies=("shadow_filter", COMPARING)),
     Option("bias_constant", float, _BIAS.constant, "depth bias against shadow acne, in window "
-           "depth units", ("shadows",), 0.0,
+           "depth units (metres with bias_units metres)", ("shadows",), 0.0,
            applies=("shadow_filter", COMPARING), metavar="DEPTH"),
     Option("bias_slope", float, _BIAS.slope, "bias growing with the surface's slope to the "
-           "sun, in texels", ("shadows",), 0.0, applies=("shadow_filter", COMPARING),
-           metavar="TEXELS"),
+           "sun, in texels (metres with bias_units metres)", ("shadows",), 0.0,
+           applies=("shadow_filter", COMPARING), metavar="TEXELS"),
     Option("bias_normal", float, _BIAS.normal, "normal offset, the lookup point moved off "
-           "the surface, in texels (too much detaches shadows: peter panning)", ("shadows",),
-           0.0, applies=("shadow_filter", COMPARING), metavar="TEXELS"),
+           "the surface, in texels or metres (too much detaches shadows: peter panning)",
+           ("shadows",), 0.0, applies=("shadow_filter", COMPARING), metavar="TEXELS"),
     Option("bias_receiver_plane", bool, False, "compare each texel against the receiver's "
            "tangent plane at that texel (receiver-plane depth bias; the slope bias then needs "
            "no growth with the kernel)", ("shadows",), choices=(False, True),

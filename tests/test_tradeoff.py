@@ -80,8 +80,8 @@ def test_each_family_has_its_rows(swept):
     _, report = swept
     shadows = rows_of(report, "shadows")
     # 3 partitions x 2 cascade counts x 2 sizes (hard) + pcf and its variants + 3 moment
-    # filters + reference
-    assert len(shadows) == 3 * 2 * 2 + 1 + len(TINY.pcf_variants) + 3 + 1
+    # filters, also with the blur in metres + reference
+    assert len(shadows) == 3 * 2 * 2 + 1 + len(TINY.pcf_variants) + 2 * 3 + 1
     assert {r["technique"] for r in rows_of(report, "obscurance")} >= {
         "ls 1", "ls 16", "ls 64", "as", "mbvo continuous", "mbvo slide",
         "exhaustive (reference)",

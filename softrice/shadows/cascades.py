@@ -584,13 +584,13 @@ class CascadeSet:
 
         Examples
         --------
-        >>> import softrice as sr
-        >>> scene = sr.builtin_scene("box-on-plane")
-        >>> frame = sr.render(scene, 32, 18, shadow_size=64, shadow_filter="hard",
-        ...                   obscurance=None)
-        >>> s = frame.shadows
-        >>> bool(np.allclose(s.texels(0.1), [0.1 / c.texel_world for c in s.cascades]))
-        True
+        One cascade of 0.5 m texels (a 2 m box on 4 texels): 1 m is 2 texels, 100 m the cap.
+
+        >>> c = Cascade(0, 0.1, 5.0, np.eye(4), -np.ones(3), np.ones(3), 4)
+        >>> s = CascadeSet("sdsm", np.array([0.1, 5.0]), [c], np.zeros((1, 1), np.int8),
+        ...                np.eye(3), np.eye(4), {})
+        >>> s.texels(1.0).tolist(), s.texels(100.0).tolist()
+        ([2.0], [32.0])
         """
         metres = validation.number(metres, "metres", 0.0, unit="metres")
         counts = [0.0 if c.skipped else metres / c.texel_world for c in self.cascades]

@@ -45,7 +45,7 @@ class ShadowFilter:
         if self.name == "pcf":
             return f"pcf {self.kernel} r{self.radius:g} {self.variant}".rstrip()
         if self.moments:
-            return f"{self.name} msaa{msaa} blur{self.blur:g}"
+            return f"{self.name} msaa{msaa} blur{self.blur:g} {self.variant}".rstrip()
         return self.name
 
     def options(self, shadows) -> dict:
@@ -53,6 +53,8 @@ class ShadowFilter:
         if not self.variant:
             return {}
         texels = [c.texel_world for c in shadows.cascades if not c.skipped]
+        if self.moments:  # "in metres": the blur in the finest cascade's texels
+            return {"shadow_blur_m": round(self.blur * min(texels), 6)}
         return PCF_VARIANTS[self.variant](self.radius, min(texels), max(texels))
 
 
@@ -110,6 +112,9 @@ def shadow_groups(sweep: Sweep) -> list[ShadowGroup]:
         group.filters += [
             ShadowFilter(m, blur=b) for m in sweep.moment_filters for b in sweep.blurs
         ]
+        if msaa == 1 and sweep.blur_in_metres:  # sigma 1 texel of the finest cascade
+            group.filters += [ShadowFilter(m, blur=1.0, variant="in metres")
+                              for m in sweep.moment_filters]  # fmt: skip
     return list(groups.values())
 
 
@@ -121,7 +126,9 @@ def _lookup(view: View, shadows, f: ShadowFilter) -> tuple[np.ndarray, float, fl
     light = view.scene.light.direction
     t_filter = 0.0
     if f.moments:
-        t_filter = seconds(lambda: render_moment_maps(shadows, f.name, f.blur))
+        metres = f.options(shadows).get("shadow_blur_m")
+        sigma = f.blur if metres is None else shadows.texels(metres)
+        t_filter = seconds(lambda: render_moment_maps(shadows, f.name, sigma))
         t = time.perf_counter()
         vis = moment_visibility(view.gbuffer, shadows, light, f.name, depth_bias=MSM_DEPTH_BIAS)
     else:
@@ -222,6 +229,7 @@ def shadows_family(view: View, sweep: Sweep, progress) -> list[dict]:
                     render = False
             if f.moments:
                 params["shadow_blur"] = f.blur
+                params.update(f.options(shadows))
             errors = {**view_errors(vis, view), **density}
             render = None if render is False else dict(params)
             rows.append(make_row("shadows", label, params, errors, render=render))

@@ -53,6 +53,7 @@ class Sweep:
                                      "grazing normal", "radius in metres",
                                      "biases in metres")  # fmt: skip
     moment_filters: tuple[str, ...] = ("vsm", "msm", "msm16")
+    blur_in_metres: bool = True  # each moment filter also with shadow_blur_m (1 finest texel)
     blurs: tuple[float, ...] = (0.0, 1.0)
     msaa: tuple[int, ...] = (1,)
     ls_samples: tuple[int, ...] = (1, 4, 16, 64, 256, 1000)
