@@ -629,6 +629,38 @@ class CascadeSet:
         depth_range = np.array([1.0 if c.skipped else c.depth_range for c in self.cascades])
         return matrices, maps, texel, depth_range
 
+    def texels(self, metres: float, most: float = 32.0) -> np.ndarray:
+        """A light-space length in texels of each cascade, (C,) float64, at most ``most``.
+
+        Filter sizes and biases given in metres become per-cascade texel counts here, so
+        they mean the same distance on both sides of a cascade seam (skipped cascades: 0).
+
+        Parameters
+        ----------
+        metres : float
+            The length, ``>= 0``.
+        most : float, optional
+            The largest count returned (filters are bounded in texels).
+
+        Returns
+        -------
+        numpy.ndarray
+            (C,) ``min(metres / texel_world, most)``.
+
+        Examples
+        --------
+        One cascade of 0.5 m texels (a 2 m box on 4 texels): 1 m is 2 texels, 100 m the cap.
+
+        >>> c = Cascade(0, 0.1, 5.0, np.eye(4), -np.ones(3), np.ones(3), 4)
+        >>> s = CascadeSet("sdsm", np.array([0.1, 5.0]), [c], np.zeros((1, 1), np.int8),
+        ...                np.eye(3), np.eye(4), {})
+        >>> s.texels(1.0).tolist(), s.texels(100.0).tolist()
+        ([2.0], [32.0])
+        """
+        metres = validation.number(metres, "metres", 0.0, unit="metres")
+        counts = [0.0 if c.skipped else metres / c.texel_world for c in self.cascades]
+        return np.minimum(np.array(counts, np.float64), most)
+
 
 def _splits(partition: str, camera, view_depth: np.ndarray, m: int, lam: float, scheme: str,
             balance: str = "depth"):  # fmt: skip
