@@ -217,3 +217,41 @@ def frustum_corners(view_projection: np.ndarray) -> np.ndarray:
     )
     world = ndc @ inv.T
     return world[:, :3] / world[:, 3:4]
+
+
+def window_to_clip(xy: ArrayLike, width: int, height: int, z: ArrayLike = 0.0) -> np.ndarray:
+    """Clip coordinates (N, 4) of window positions ``xy`` (N, 2) in pixels, y down, w = 1.
+
+    The inverse of the viewport mapping the rasterizer applies:
+    ``x_ndc = 2 x / W - 1``, ``y_ndc = 1 - 2 y / H``, ``z_ndc = z``. Pixel (row i, column j)
+    covers ``[j, j + 1) x [i, i + 1)``, so its centre is ``(j + 0.5, i + 0.5)``. Lets a
+    lesson or a test place triangles directly in pixels (lesson 01).
+
+    Parameters
+    ----------
+    xy : array_like
+        ``(N, 2)`` window positions in pixels, y pointing down.
+    width, height : int
+        The window size in pixels.
+    z : array_like, optional
+        NDC depth in [-1, 1] per position (or one for all), default 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 ``(N, 4)`` clip coordinates with w = 1.
+
+    Examples
+    --------
+    >>> window_to_clip([[0.0, 0.0], [4.0, 2.0]], 4, 2).tolist()
+    [[-1.0, 1.0, 0.0, 1.0], [1.0, -1.0, 0.0, 1.0]]
+    """
+    p = np.asarray(xy, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"xy must be window positions of shape (N, 2), got shape {p.shape}")
+    if width < 1 or height < 1:
+        raise ValueError(f"width and height must be >= 1 pixel, got {width} x {height}")
+    x_ndc = 2.0 * p[:, 0] / width - 1.0
+    y_ndc = 1.0 - 2.0 * p[:, 1] / height
+    z_ndc = np.broadcast_to(np.asarray(z, dtype=np.float64), x_ndc.shape)
+    return np.stack([x_ndc, y_ndc, z_ndc, np.ones_like(x_ndc)], axis=1)

@@ -439,7 +439,10 @@ def test_lessons_readme_indexes_every_lesson_in_order():
     files = sorted(LESSONS.glob("[0-9][0-9]_*.py"))
     where = [text.find(f"(`{path.name}`)") for path in files]
     assert -1 not in where and where == sorted(where)  # each lesson, in number order
-    for path in files:  # and a key image under lessons-out/ that the lesson writes
+    for path in files:  # and its committed key image, or one the lesson writes
+        if f"(images/{path.stem}.png)" in text:
+            assert (LESSONS / "images" / f"{path.stem}.png").is_file()
+            continue
         key = re.search(rf"\(\.\./lessons-out/{path.stem}/step\d\d_(\w+)\.png\)", text)
         assert key, path.stem
         assert f'"{key[1]}"' in path.read_text(), (path.stem, key[1])  # a picture it names

@@ -1,19 +1,24 @@
-"""The lessons run, write every step's pictures, do not block, and show what they claim.
+"""The lessons run, write every step's image, do not block, fit their budget, and show what
+they claim.
 
-Every ``lessons/NN_*.py`` is found by glob (so new lessons are covered automatically) and run
-in-process at the tiny size its ``TEST_ARGS`` asks for, with ``--no-pause`` into a temporary
-folder. Then one or more properties per lesson are checked on the functions the lesson uses
-to build its pictures, so a lesson cannot silently stop teaching what its text says.
+Every ``lessons/NN_*.py`` is found by glob. A notebook lesson (a jupytext "percent" script)
+is run once at its small size (``--small --no-pause``) into a temporary folder; its module
+globals are kept, so the tests below can check a lesson's headline number against what
+softrice returns. Lessons not yet rewritten as notebooks keep their ``main``/``STEPS`` form.
 """
 
 from __future__ import annotations
 
 import functools
 import io
+import re
+import runpy
 import sys
+import tempfile
 from pathlib import Path
 
 import imageio.v3 as iio
+import jupytext
 import numpy as np
 import pytest
 
@@ -22,14 +27,30 @@ from softrice import transforms
 
 LESSONS = Path(__file__).resolve().parent.parent / "lessons"
 LESSON_FILES = sorted(LESSONS.glob("[0-9][0-9]_*.py"))
+NOTEBOOKS = [p for p in LESSON_FILES if p.read_text(encoding="utf-8").startswith("# %%")]
+SCRIPTS = [p for p in LESSON_FILES if p not in NOTEBOOKS]
+MAX_LINES, STEPS = 250, range(3, 7)
 sys.path.insert(0, str(LESSONS))
 
 import _lesson  # noqa: E402  (lessons/ is not a package)
+import _runtime  # noqa: E402
 
 
 @functools.cache
 def lesson(stem: str):
     return _lesson.load(LESSONS / f"{stem}.py")
+
+
+@functools.cache
+def notebook(stem: str) -> dict:
+    """The globals of lesson ``stem`` after a run at its small size (images in a temp dir)."""
+    out = Path(tempfile.mkdtemp(prefix=f"lesson-{stem}-"))
+    saved, sys.argv = sys.argv, [stem, "--small", "--no-pause", "--out", str(out)]
+    saved_stdin, sys.stdin = sys.stdin, io.StringIO("")
+    try:
+        return runpy.run_path(str(LESSONS / f"{stem}.py"), run_name="__main__")
+    finally:
+        sys.argv, sys.stdin = saved, saved_stdin
 
 
 class FakeTTY(io.StringIO):
@@ -54,10 +75,77 @@ def test_lessons_are_found():
 
 
 # ---------------------------------------------------------------------------------------------
-# every lesson
+# every notebook lesson: its shape, its run, its key image
 
 
-@pytest.mark.parametrize("path", LESSON_FILES, ids=lambda p: p.stem)
+def shows(path: Path) -> list[str]:
+    """The ``L.show(...)`` calls of a lesson: one per step."""
+    return re.findall(r"^L\.show\(.*", path.read_text(encoding="utf-8"), flags=re.M)
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_lesson_has_the_shape_of_a_lesson(path):
+    text = path.read_text(encoding="utf-8")
+    n_lines = len(text.splitlines())
+    assert n_lines <= MAX_LINES, f"{path.stem}: {n_lines} lines > {MAX_LINES}"
+    nb = jupytext.read(path, fmt="py:percent")
+    kinds = [c.cell_type for c in nb.cells]
+    assert kinds[0] == "markdown" and "code" in kinds
+    assert nb.cells[0].source.startswith(f"# Lesson {path.stem[:2]} ")
+    steps = shows(path)
+    assert len(steps) in STEPS, f"{path.stem}: {len(steps)} steps, expected 3-6"
+    headings = re.findall(r"^# ## Step (\d+) ", text, flags=re.M)
+    assert headings == [str(k) for k in range(1, len(steps) + 1)]
+    assert sum("key=True" in s for s in steps) == 1, "exactly one key image"
+    assert not re.search(r"_lesson\b|\bload\(|run_path|import_module|\d\d_\w+\.py\b", text), (
+        "a lesson must not import another lesson"
+    )
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_lesson_runs_small_and_writes_one_image_per_step(path, no_tty):
+    g = notebook(path.stem)
+    run = g["L"]
+    assert run.steps == len(shows(path)) and len(run.written) == run.steps
+    for k, png in enumerate(run.written, start=1):
+        assert png.name.startswith(f"step{k:02d}_")
+        image = iio.imread(png)
+        assert image.ndim == 3 and min(image.shape[:2]) >= 8
+        assert image.std() > 0, f"{png.name} is a flat colour"
+
+
+def test_every_lesson_has_a_committed_key_image_shown_in_the_readme():
+    text = (LESSONS / "README.md").read_text(encoding="utf-8")
+    total = 0
+    for path in NOTEBOOKS:
+        key = LESSONS / "images" / f"{path.stem}.png"
+        assert key.is_file(), f"{key} is not committed (run the lesson with --key-images)"
+        assert iio.imread(key).ndim == 3
+        assert f"(images/{path.stem}.png)" in text, f"lessons/README.md does not show {key.name}"
+        total += key.stat().st_size
+    assert total < 8_000_000  # small PNGs, a few MB in all
+    for link in re.findall(r"\((images/[\w.-]+\.png)\)", text):
+        assert (LESSONS / link).is_file(), link
+
+
+def test_walk_through_pauses_only_at_a_terminal(monkeypatch, tmp_path):
+    path = NOTEBOOKS[0]
+    calls = []
+    monkeypatch.setattr("builtins.input", lambda *a: calls.append(a) or "")
+    monkeypatch.setattr(sys, "stdin", io.StringIO(""))
+    run = _runtime.start(str(path), argv=["--small", "--out", str(tmp_path)])
+    assert run.pause() is False
+    monkeypatch.setattr(sys, "stdin", FakeTTY(""))
+    assert _runtime.start(str(path), argv=["--no-pause"]).pause() is False
+    assert run.pause() is True and len(calls) == 1
+    assert run.small and run.width < _runtime.start(str(path), argv=[]).width
+
+
+# ---------------------------------------------------------------------------------------------
+# every lesson not yet a notebook
+
+
+@pytest.mark.parametrize("path", SCRIPTS, ids=lambda p: p.stem)
 def test_lesson_runs_and_writes_every_step(path, tmp_path, capsys, no_tty):
     module = lesson(path.stem)
     out = tmp_path / path.stem
@@ -80,79 +168,32 @@ def test_lesson_runs_and_writes_every_step(path, tmp_path, capsys, no_tty):
     assert f"Step {n} of {n}" in text and "Done:" in text
 
 
-def test_lesson_does_not_block_without_a_terminal(tmp_path, no_tty):
-    module = lesson("01_triangles")
-    assert module.main([*module.TEST_ARGS, "--out", str(tmp_path)]) == 0  # no --no-pause
-
-
-def test_pause_only_waits_at_a_terminal(monkeypatch, tmp_path):
-    calls = []
-    monkeypatch.setattr("builtins.input", lambda *a: calls.append(a) or "")
-    monkeypatch.setattr(sys, "stdin", io.StringIO(""))
-    assert _lesson.Lesson("t", tmp_path, 2).pause() is False
-    monkeypatch.setattr(sys, "stdin", FakeTTY(""))
-    assert _lesson.Lesson("t", tmp_path, 2, pause=False).pause() is False
-    assert calls == []
-    assert _lesson.Lesson("t", tmp_path, 2).pause() is True
-    assert len(calls) == 1
-
-
-def test_step_writes_named_pngs(tmp_path, no_tty):
-    out = io.StringIO()
-    les = _lesson.Lesson("t", tmp_path / "o", 1, stream=out)
-    paths = les.step("A step", "Some text.", {"a": np.zeros((4, 5)), "b": np.ones((4, 5, 3))})
-    assert [p.name for p in paths] == ["step01_a.png", "step01_b.png"]
-    assert all(p.is_file() for p in paths)
-    assert "Step 1 of 1: A step" in out.getvalue()
-
-
 # ---------------------------------------------------------------------------------------------
 # lesson 01
 
 
-def test_01_top_left_rule_covers_once_where_the_naive_rule_covers_twice():
-    m = lesson("01_triangles")
-    for width, height in [(12, 9), (16, 12), (20, 11)]:
-        c = m.shared_edge_counts(width, height)
-        xy, _ = m.shared_edge_quad(width, height)
-        n = int(xy[1, 0] - xy[0, 0])
-        assert c["top_left"].max() == 1 and c["top_left"].sum() == n * n
-        assert (c["naive"] == 2).sum() == n + 1  # every centre on the shared diagonal
-
-
-def test_01_naive_rule_matches_softrice_away_from_edges():
-    m = lesson("01_triangles")
-    tri = m.example_triangle(16, 12)
-    assert np.array_equal(m.naive_count([tri], 16, 12), m.coverage(tri, [[0, 1, 2]], 16, 12))
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_01_watertight_meshes_cover_every_pixel_once(seed):
-    counts = lesson("01_triangles").mesh_counts(12, 9, seed)
-    for name, count in counts.items():
-        assert count.min() == 1 and count.max() == 1, name
+def test_01_hand_coverage_is_softrices_and_the_top_left_rule_covers_once():
+    g = notebook("01_triangles")
+    np.testing.assert_array_equal(g["inside_by_hand"], g["library"] == 1)
+    n = g["n"]
+    assert g["top_left"].max() == 1 and g["top_left"].sum() == n * n
+    assert (g["naive"] == 2).sum() == n + 1  # every centre on the shared diagonal
 
 
 def test_01_window_to_clip_is_the_inverse_viewport():
-    m = lesson("01_triangles")
-    tri = m.example_triangle(16, 12)
-    one = sr.coverage_count(m.window_to_clip(tri, 16, 12), np.array([[0, 1, 2]]), 16, 12)
-    two = sr.coverage_count(m.window_to_clip(tri, 16, 12, w=2.5), np.array([[0, 1, 2]]), 16, 12)
-    assert np.array_equal(one, two) and one.sum() > 0
+    xy = np.array([[0.0, 0.0], [7.0, 5.0], [3.5, 2.5]])
+    clip = transforms.window_to_clip(xy, 7, 5)
+    back = np.stack([(clip[:, 0] + 1) * 7 / 2, (1 - clip[:, 1]) * 5 / 2], axis=1)
+    np.testing.assert_allclose(back, xy)
+    with pytest.raises(ValueError, match="xy"):
+        transforms.window_to_clip([1.0, 2.0], 7, 5)
 
 
-def test_01_clipping_step_clips_what_crosses_the_near_plane():
-    m = lesson("01_triangles")
-    clip, faces = m.ground_view(96, 72)
-    crossing = m.crosses_near_plane(clip, faces)
-    assert crossing.sum() > 0 and (clip[:, 3] < 0).any()
-    assert sr.rasterize(clip, faces, 96, 72).stats["clipped"] == crossing.sum()
-
-
-def test_01_more_msaa_samples_give_more_coverage_levels():
-    cov = lesson("01_triangles").msaa_coverage(16, 12)
-    levels = [len(np.unique(cov[n].mean(axis=0))) for n in (1, 4, 8)]
-    assert levels[0] == 2 and levels[0] < levels[1] < levels[2]
+def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
+    g = notebook("01_triangles")
+    tri, w = g["r"].triangle, g["W"]
+    row = tri[g["H"] // 2]
+    assert row[1] == 0 and row[w - 2] == 1  # each triangle wins where it is nearer
 
 
 # ---------------------------------------------------------------------------------------------

@@ -579,9 +579,11 @@ def lesson_files() -> dict[int, Path]:
 def lesson_summary(path: Path) -> str:
     """The first line of a lesson's docstring without its "Lesson NN --" prefix (read
     without importing the lesson)."""
-    doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+    text = path.read_text(encoding="utf-8")
+    titles = [line[4:] for line in text.splitlines()[:5] if line.startswith("# # ")]
+    doc = titles[0] if titles else ast.get_docstring(ast.parse(text)) or ""  # notebook or script
     first = doc.strip().split("\n")[0]
-    head, sep, rest = first.partition(" -- ")
+    head, sep, rest = first.replace(" — ", " -- ").partition(" -- ")
     return rest if sep and head.lower().startswith("lesson") else first
 
 
@@ -604,7 +606,16 @@ def _lessons(number: str | None, lesson_args: list[str]) -> int:
         raise UsageError(f"there is no lesson {number}: choose one of {valid}")
     folder = str(files[n].parent)
     if folder not in sys.path:
-        sys.path.insert(0, folder)  # the lessons import their shared _lesson module
+        sys.path.insert(0, folder)  # the lessons import their shared _runtime module
+    if files[n].read_text(encoding="utf-8").startswith("# %%"):  # a notebook lesson
+        import runpy
+
+        saved, sys.argv = sys.argv, [str(files[n]), *lesson_args]
+        try:
+            runpy.run_path(str(files[n]), run_name="__main__")
+        finally:
+            sys.argv = saved
+        return 0
     import _lesson
 
     module = _lesson.load(files[n])
