@@ -96,7 +96,7 @@ def test_notebook_lesson_has_the_shape_of_a_lesson(path):
     assert len(steps) in STEPS, f"{path.stem}: {len(steps)} steps, expected 3-6"
     headings = re.findall(r"^# ## Step (\d+) ", text, flags=re.M)
     assert headings == [str(k) for k in range(1, len(steps) + 1)]
-    assert sum("key=True" in s for s in steps) == 1, "exactly one key image"
+    assert text.count("key=True") == 1, "exactly one key image"
     assert not re.search(r"_lesson\b|\bload\(|run_path|import_module|\d\d_\w+\.py\b", text), (
         "a lesson must not import another lesson"
     )
@@ -194,74 +194,6 @@ def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
     tri, w = g["r"].triangle, g["W"]
     row = tri[g["H"] // 2]
     assert row[1] == 0 and row[w - 2] == 1  # each triangle wins where it is nearer
-
-
-# ---------------------------------------------------------------------------------------------
-# lesson 02
-
-
-def test_02_screen_space_bary_is_exact_without_perspective():
-    """With an orthographic camera (w = 1) screen-space barycentrics are the correct ones."""
-    m = lesson("02_visibility_buffer")
-    scene = sr.builtin_scene("box-on-plane")
-    geo = scene.merged()
-    ortho = transforms.orthographic(-4, 4, -2.25, 2.25, 0.1, 30.0)
-    clip = transforms.to_clip(geo.positions, ortho @ scene.camera.view)
-    r = sr.rasterize(clip, geo.faces, 160, 90)
-    ss = m.screen_space_bary(r, clip, geo.faces, 160, 90)
-    covered = (r.triangle >= 0) & ~np.isnan(ss).any(axis=-1)  # NaN: cut by the near plane
-    assert covered.sum() > 1000
-    np.testing.assert_allclose(ss[covered], r.bary[covered], atol=2e-5)
-
-
-def test_02_only_perspective_correct_positions_match_the_pixel_rays():
-    """Ground pixels: the perspective-correct position is where the pixel's ray meets the
-    ground; the screen-space one is off by centimetres (the warping the lesson shows)."""
-    m = lesson("02_visibility_buffer")
-    scene = sr.builtin_scene("box-on-plane")
-    geo, width, height = scene.merged(), 160, 90
-    vp = scene.camera.view_projection(width / height)
-    clip = transforms.to_clip(geo.positions, vp)
-    r = sr.rasterize(clip, geo.faces, width, height)
-    ground = r.triangle >= 0
-    ground &= m.ground_faces(geo)[np.maximum(r.triangle, 0)]
-    correct = m.interpolate(r.bary, r.triangle, geo.faces, geo.positions)[ground]
-    bary = m.screen_space_bary(r, clip, geo.faces, width, height)
-    wrong = m.interpolate(bary, r.triangle, geo.faces, geo.positions)[ground]
-    hit = ray_hits_ground(vp, width, height)[ground]
-    assert np.abs(correct - hit).max() < 2e-3
-    assert np.nanmax(np.abs(wrong - hit)) > 0.05
-
-
-def ray_hits_ground(vp, width, height) -> np.ndarray:
-    """(H, W, 3) where the ray through each pixel centre meets the plane y = 0."""
-    col, row = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
-    ndc = np.stack([2 * col / width - 1, 1 - 2 * row / height], axis=-1)
-    inverse = np.linalg.inv(vp)
-
-    def unproject(z):
-        p = np.concatenate([ndc, np.full(ndc.shape[:2] + (1,), z), np.ones(ndc.shape[:2] + (1,))],
-                           axis=-1) @ inverse.T  # fmt: skip
-        return p[..., :3] / p[..., 3:]
-
-    near, far = unproject(-1.0), unproject(1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = near[..., 1] / (near[..., 1] - far[..., 1])
-    return near + t[..., None] * (far - near)
-
-
-def test_02_checker_differs_between_the_two_interpolations(tmp_path, no_tty):
-    m = lesson("02_visibility_buffer")
-    scene = sr.builtin_scene("box-on-plane")
-    geo = scene.merged()
-    clip = transforms.to_clip(geo.positions, scene.camera.view_projection(16 / 9))
-    r = sr.rasterize(clip, geo.faces, 160, 90)
-    period = m.checker_period(geo, m.ground_faces(geo), r.triangle)
-    good = m.checker(m.interpolate(r.bary, r.triangle, geo.faces, geo.positions), period)
-    bary = m.screen_space_bary(r, clip, geo.faces, 160, 90)
-    bad = m.checker(m.interpolate(bary, r.triangle, geo.faces, geo.positions), period)
-    both = ~np.isnan(good) & ~np.isnan(bad)
-    assert 0.02 < np.mean(good[both] != bad[both]) < 0.5
 
 
 # ---------------------------------------------------------------------------------------------
@@ -786,3 +718,16 @@ def test_10_msm_does_not_leak_where_vsm_does():
     assert ring.sum() > 10
     v, w = vsm_frame.visibility[ring], msm_frame.visibility[ring]
     assert v.max() > 0.15 and w.max() < 0.5 * v.max() and w.mean() < 0.25 * v.mean()
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 02
+
+
+def test_02_hand_interpolation_is_the_gbuffer_and_screen_space_is_wrong():
+    g = notebook("02_visibility_buffer")
+    m = g["g"].mask
+    assert m.sum() > 100
+    np.testing.assert_allclose(g["right"][m], g["g"].position[m], atol=2e-3)
+    floor = m & (g["g"].normal[..., 1] > 0.99)
+    assert np.nanmax(np.abs(g["wrong"][floor] - g["g"].position[floor])) > 0.05
