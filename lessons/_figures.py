@@ -15,7 +15,10 @@ matplotlib.use("Agg")  # figures are saved as PNG (and shown from the PNG in a n
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from softrice import images  # noqa: E402
+
 DPI = 100
+BACKGROUND = tuple(float(v) for v in images.BACKGROUND)
 PANEL_WIDTH = 3.2  # inches of one image panel (320 PNG pixels)
 
 
@@ -47,12 +50,14 @@ def grid(
         rows, columns, squeeze=False, dpi=DPI, figsize=(PANEL_WIDTH * columns, height)
     )
     shown = None
+    colours = plt.get_cmap(cmap).copy()
+    colours.set_bad(BACKGROUND)  # NaN: no surface, the renderer's background colour
     for ax, (name, image) in zip(axes.flat, items, strict=False):
         image = np.asarray(image)
         if image.ndim == 2:
-            shown = ax.imshow(image, cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+            shown = ax.imshow(image, cmap=colours, vmin=vmin, vmax=vmax, interpolation="nearest")
         else:
-            ax.imshow(np.clip(image, 0.0, 1.0), interpolation="nearest")
+            ax.imshow(np.clip(np.nan_to_num(image), 0.0, 1.0), interpolation="nearest")
         ax.set_title(name, fontsize=9)
         ax.set_axis_off()
     for ax in list(axes.flat)[len(items) :]:

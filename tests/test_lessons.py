@@ -317,67 +317,6 @@ def _shadow_map_state(width=160, height=90, shadow=128, small=64):
     return m, s
 
 
-def test_03_hard_comparison_by_hand_is_softrices():
-    from softrice.shadows.pcf import Bias
-
-    m, s = _shadow_map_state()
-    g, light = s.frame.gbuffer, s.scene.light.direction
-    for bias in (Bias(), Bias(0.0, 0.0, 0.0), Bias(constant=0.02), Bias(normal=4.0, slope=0.0)):
-        hand = m.lookup_by_hand(g, s.cascade, light, bias)["lit"]
-        soft = m.visibility(g, s.frame.shadows, light, bias)
-        assert np.array_equal(hand[g.mask], soft[g.mask]), bias
-    assert np.array_equal(m.lookup_by_hand(g, s.cascade, light, Bias())["lit"][g.mask],
-                          s.frame.visibility[g.mask])  # fmt: skip
-
-
-def test_03_no_bias_shows_acne_the_default_bias_removes_it():
-    from softrice.shadows.pcf import Bias
-
-    m = lesson("03_shadow_map")
-    plane, frame = m.acne_frame(160, 90, 64)
-    g = frame.gbuffer
-    assert 0.3 < np.mean(frame.visibility[g.mask] < 0.5) < 0.7  # about half: acne
-    default = m.visibility(g, frame.shadows, plane.light.direction, Bias())
-    assert np.all(default[g.mask] == 1.0)
-
-
-def test_03_too_much_constant_bias_detaches_the_wall_shadow():
-    m, s = _shadow_map_state(320, 180, 512)
-    scene, frame, results, truth = m.peter_results(s)
-    wall = m.distance_from_wall(frame.gbuffer, scene.light.direction)
-    leak = {name: m.leak_by_band(v, truth, wall) for name, v in results.items()}
-    default, constant, normal = leak.values()
-    assert constant[0] > 0.9 and constant[1] > 0.9  # the gap at the wall's foot
-    assert default[0] < 0.1 and normal[0] < 0.1  # the contact stays dark
-    assert normal[-1] > default[-1] + 0.1  # the normal offset shortens the shadow instead
-    gap = m.gap_width(results[list(results)[1]], truth, wall)
-    assert abs(gap - m.expected_gap(s.peter_bias, frame.shadows.cascades[0])[1]) < 0.03
-
-
-def test_03_pcf_reaching_past_the_bias_margin_brings_acne_back():
-    """On the bare plane every darkened pixel is acne: kernels whose reach fits in the default
-    bias's room stay clean, wider ones do not, and growing the slope by the reach fixes all."""
-    m, s = _shadow_map_state()
-    acne, room = m.plane_acne(s), m.plane_room(s)
-    for name, *entry in m.PCF_SETTINGS:
-        default, grown = acne[name]
-        assert grown == 0, name
-        if m.reach(entry) < room - 0.1:
-            assert default == 0, name
-        elif m.reach(entry) > room + 0.3:
-            assert default > 0.05, name
-    assert acne["hard"] == (0, 0)
-
-
-def test_03_best_window_finds_the_densest_window():
-    m = lesson("03_shadow_map")
-    mask = np.zeros((20, 30), bool)
-    mask[12:16, 20:26] = True
-    mask[0, 0] = True
-    assert m.best_window(mask, 4, 6) == (12, 20)
-    assert m.best_window(np.ones((5, 5), bool), 2, 2, lowest=True) == (3, 3)
-
-
 def test_04_the_slides_two_rotations_are_light_basis():
     m = lesson("04_light_space")
     for name in ("box-on-plane", "sphere", "plane"):
@@ -731,3 +670,20 @@ def test_02_hand_interpolation_is_the_gbuffer_and_screen_space_is_wrong():
     np.testing.assert_allclose(g["right"][m], g["g"].position[m], atol=2e-3)
     floor = m & (g["g"].normal[..., 1] > 0.99)
     assert np.nanmax(np.abs(g["wrong"][floor] - g["g"].position[floor])) > 0.05
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 03
+
+
+def test_03_hand_comparison_is_softrices_and_the_default_bias_removes_acne():
+    g = notebook("03_shadow_map")
+    m = g["g"].mask
+    np.testing.assert_array_equal(g["by_hand"][m], g["library"][m])
+    assert g["wrong"] < 0.05
+    no_bias = sr.render(g["grazing"], 96, 54, cascades=1, shadow_size=32, shadow_filter="hard",
+                        bias=sr.pcf.Bias(0.0, 0.0, 0.0))  # fmt: skip
+    default = sr.render(g["grazing"], 96, 54, cascades=1, shadow_size=32, shadow_filter="hard")
+    truth = sr.reference.ray_traced_visibility(g["grazing"], default.gbuffer)
+    acne = sr.reference.visibility_disagreement(no_bias.visibility, truth)
+    assert acne > 0.2 and sr.reference.visibility_disagreement(default.visibility, truth) < 0.05
