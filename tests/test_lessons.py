@@ -317,54 +317,6 @@ def _shadow_map_state(width=160, height=90, shadow=128, small=64):
     return m, s
 
 
-def test_04_the_slides_two_rotations_are_light_basis():
-    m = lesson("04_light_space")
-    for name in ("box-on-plane", "sphere", "plane"):
-        scene = sr.builtin_scene(name)
-        r1, r2 = m.two_rotations(scene.light.direction, scene.camera.forward)
-        r = m.seed_basis(scene.light.direction, scene.camera)
-        np.testing.assert_allclose(r2 @ r1, r, atol=1e-12)
-        assert (r @ scene.camera.forward)[0] > 0
-
-
-def test_04_the_view_runs_to_the_right_in_the_light_picture():
-    m = lesson("04_light_space")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 200)
-    s.basis = m.seed_basis(s.light, s.scene.camera)
-    lc = m.scene_canvas(s, s.basis)
-    cam = s.scene.camera
-    a, b = lc.px(s.basis @ cam.position), lc.px(s.basis @ (cam.position + cam.forward))
-    assert b[0] - a[0] > 0 and abs(b[1] - a[1]) < 1e-9
-    n = m.naive_basis(s.light)
-    np.testing.assert_allclose(n @ n.T, np.eye(3), atol=1e-12)
-    np.testing.assert_allclose(n @ s.light, [0, 0, -1], atol=1e-12)
-    assert np.linalg.det(n) == pytest.approx(1.0)
-
-
-def test_04_extreme_points_give_the_same_boxes_on_the_turn_grid():
-    m = lesson("04_light_space")
-    xy = np.random.default_rng(1).normal(size=(5000, 2)) * [3.0, 1.0]
-    few = m.extreme_points(xy)
-    assert len(few) < 400
-    for t in np.radians(np.arange(0.0, 180.0, 7.0)):
-        rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-        full, reduced = m.footprint_box(xy @ rot), m.footprint_box(few @ rot)
-        np.testing.assert_allclose(full, reduced, atol=1e-12)
-
-
-def test_04_the_fallback_turns_smoothly_where_the_naive_rule_flips():
-    m = lesson("04_light_space")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 200)
-    camera = m.along_light_camera(s.scene, s.light)
-    r = m.seed_basis(s.light, camera)
-    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
-    np.testing.assert_allclose(r[0], m.flat_up(camera, s.light), atol=1e-12)
-    turns = {name: m.max_turn(xs) for name, (_, xs) in m.sweeps(s, camera).items()}
-    assert turns["softrice, sideways"] < 3.0  # 0.02 deg steps, about 70 deg per deg
-    assert turns["naive, sideways"] > 170 and turns["naive, up-down"] > 170
-    assert turns["softrice, up-down"] > 170  # the documented, unavoidable jump
-
-
 # ---------------------------------------------------------------------------------------------
 # lessons 07 (PSSM vs SDSM frusta) and 08 (sheared SDSM)
 
@@ -687,3 +639,21 @@ def test_03_hand_comparison_is_softrices_and_the_default_bias_removes_acne():
     truth = sr.reference.ray_traced_visibility(g["grazing"], default.gbuffer)
     acne = sr.reference.visibility_disagreement(no_bias.visibility, truth)
     assert acne > 0.2 and sr.reference.visibility_disagreement(default.visibility, truth) < 0.05
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 04
+
+
+def test_04_the_slides_two_rotations_are_light_basis_and_the_naive_rule_flips():
+    g = notebook("04_light_space")
+    np.testing.assert_allclose(g["R"], g["library"], atol=1e-12)
+    r, sun, forward = g["R"], g["sun"], g["camera"].forward
+    np.testing.assert_allclose(r @ sun / np.linalg.norm(sun), [0, 0, -1], atol=1e-12)
+    f = r @ forward
+    assert abs(f[1]) < 1e-12 and f[0] > 0  # the view runs to the right
+    seed_steps = np.degrees(
+        np.arccos(np.clip(np.sum(g["seed_x"][1:] * g["seed_x"][:-1], 1), -1, 1))
+    )
+    naive = g["series"]["naive: projected forward"]
+    assert seed_steps.max() < 5.0 and np.abs(np.diff(naive)).max() > 170.0
