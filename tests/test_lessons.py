@@ -209,58 +209,6 @@ def _shadow_lesson_state(stem: str, shadow_size: int = 64):
     return m, state
 
 
-def test_05_practical_splits_lie_between_uniform_and_log():
-    from softrice import splits
-
-    t = lesson("05_pssm").split_table(0.05, 215.0, 4)
-    np.testing.assert_array_equal(t[0.0], splits.uniform_splits(0.05, 215.0, 4))
-    np.testing.assert_array_equal(t[1.0], splits.log_splits(0.05, 215.0, 4))
-    assert np.all(t[1.0][1:-1] < t[0.5][1:-1]) and np.all(t[0.5][1:-1] < t[0.0][1:-1])
-
-
-def test_05_pixel_shares_cover_every_pixel():
-    m, s = _shadow_lesson_state("05_pssm")
-    cam = s.scene.camera
-    for c in m.split_table(cam.near, cam.far, 4).values():
-        shares = m.pixel_shares(s.gbuffer.view_depth, c)
-        assert shares.shape == (4,) and abs(shares.sum() - 1.0) < 1e-12
-
-
-def test_05_more_cascades_give_more_texels_per_pixel():
-    from softrice import cascades
-
-    m, s = _shadow_lesson_state("05_pssm")
-    one = m.density_stats(cascades.texel_density(s.gbuffer, m.build(s, 1)))
-    four = m.density_stats(cascades.texel_density(s.gbuffer, m.build(s, 4, 0.5)))
-    assert four[1] > 5 * one[1]  # median texels per pixel
-
-
-def test_05_seen_from_its_own_camera_changes_nothing():
-    m, s = _shadow_lesson_state("05_pssm")
-    g = m.seen_from(s.gbuffer, s.scene.camera)
-    np.testing.assert_allclose(g.view_depth, s.gbuffer.view_depth, rtol=1e-5, atol=1e-6)
-
-
-def test_05_motion_step_shows_what_the_library_measures():
-    m, s = _shadow_lesson_state("05_pssm", shadow_size=128)
-    clips = m.motion_clips(s)
-    assert list(clips) == [name for name, _, _ in m.MOTION]
-    measured = {n: sr.motion.shimmer(c)["shimmer"] for n, c in clips.items()}
-    assert measured["PSSM"] > 0 and measured["PSSM stabilised"] == 0.0
-    assert measured["SDSM stabilised"] == 0.0
-    flickered = sr.motion.shimmer_map(clips["PSSM"])
-    assert flickered.shape == (45, 80) and flickered.any()
-
-
-def test_05_stabilize_stops_the_flicker_of_a_sliding_camera():
-    m, s = _shadow_lesson_state("05_pssm")
-    path = m.camera_path(s.scene, "move")
-    moving, _ = m.flicker(s, path, stabilize=False)
-    stable, _ = m.flicker(s, path, stabilize=True)
-    assert sum(int(c.sum()) for c in moving) > 0
-    assert sum(int(c.sum()) for c in stable) == 0
-
-
 def test_06_empty_fractions():
     m = lesson("06_sdsm_reduction")
     linear, log = m.empty_fractions(1.0, 100.0, 1.0, 10.0)
@@ -657,3 +605,20 @@ def test_04_the_slides_two_rotations_are_light_basis_and_the_naive_rule_flips():
     )
     naive = g["series"]["naive: projected forward"]
     assert seed_steps.max() < 5.0 and np.abs(np.diff(naive)).max() > 170.0
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 05
+
+
+def test_05_hand_splits_are_softrices_and_stabilize_stops_the_shimmer():
+    from softrice import splits
+
+    g = notebook("05_pssm")
+    for lam, ours in g["by_hand"].items():
+        np.testing.assert_allclose(ours, splits.practical_splits(g["near"], g["far"], 4, lam))
+    np.testing.assert_allclose(g["by_hand"][0.0], splits.uniform_splits(g["near"], g["far"], 4))
+    np.testing.assert_allclose(g["by_hand"][1.0], splits.log_splits(g["near"], g["far"], 4))
+    d = g["density"]
+    assert np.nanmedian(d[4]) > 5 * np.nanmedian(d[1])  # more cascades, more texels per pixel
+    assert g["shimmer"][False] > 0 and g["shimmer"][True] == 0.0
