@@ -138,13 +138,16 @@ def panels(n: int, image_shape: tuple[int, int], columns: int | None = None):
 
 def boxes(ax, rects: Sequence[tuple[np.ndarray, np.ndarray]], colours, labels=None, fill=0.15):
     """Axis-aligned light-space boxes ``(lo, hi)`` (x and y used) drawn on ``ax``."""
+    from matplotlib.colors import to_rgba
     from matplotlib.patches import Rectangle
 
     for k, (lo, hi) in enumerate(rects):
         colour = colours[k % len(colours)]
-        ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], facecolor=colour,
-                               alpha=fill, edgecolor=colour, linewidth=1.5,
-                               label=None if labels is None else labels[k]))  # fmt: skip
+        face = to_rgba(colour, fill)
+        label = None if labels is None else labels[k]
+        size = (hi[0] - lo[0], hi[1] - lo[1])
+        ax.add_patch(Rectangle((lo[0], lo[1]), *size, facecolor=face, edgecolor=colour,
+                               linewidth=1.5, label=label))  # fmt: skip
 
 
 def finish(fig, title: str | None = None):

@@ -197,75 +197,6 @@ def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
 
 
 # ---------------------------------------------------------------------------------------------
-# lessons 05 (PSSM) and 06 (SDSM reduction)
-
-
-def _shadow_lesson_state(stem: str, shadow_size: int = 64):
-    """The lesson's State on box-on-plane at 160 x 90 with its G-buffer filled in."""
-    m = lesson(stem)
-    scene = sr.builtin_scene("box-on-plane")
-    state = m.State(scene, 160, 90, shadow_size)
-    state.gbuffer = sr.render(scene, 160, 90, shadow_filter=None).gbuffer
-    return m, state
-
-
-def test_06_empty_fractions():
-    m = lesson("06_sdsm_reduction")
-    linear, log = m.empty_fractions(1.0, 100.0, 1.0, 10.0)
-    assert abs(linear - (1 - 9 / 99)) < 1e-12 and abs(log - 0.5) < 1e-12
-
-
-def test_06_every_pyramid_level_keeps_z_min_and_z_max():
-    from softrice import reduce
-
-    _, s = _shadow_lesson_state("06_sdsm_reduction")
-    levels = reduce.minmax_pyramid(s.gbuffer.view_depth)
-    z_min, z_max = np.nanmin(s.gbuffer.view_depth), np.nanmax(s.gbuffer.view_depth)
-    assert levels[-1].shape == (1, 1)
-    for level in levels:
-        assert np.nanmin(level.min) == z_min and np.nanmax(level.max) == z_max
-
-
-def test_06_boxes_hold_their_samples_and_maps_hold_their_boxes():
-    from softrice import reduce, splits
-
-    m, s = _shadow_lesson_state("06_sdsm_reduction")
-    s.z_min, s.z_max = reduce.depth_bounds(s.gbuffer.view_depth)
-    c = splits.sdsm_log_splits(s.z_min, s.z_max, 4)
-    part = m.partition_of_pixels(s.gbuffer.view_depth, c)
-    assert np.array_equal(part >= 0, s.gbuffer.mask)  # every sample has a partition
-    points, _ = m.light_samples(s)
-    lo, hi, count = reduce.partition_bounds(points, part, 4)
-    assert m.matches_numpy(points, part, lo, hi) and count.sum() == s.gbuffer.mask.sum()
-    for k, (a, b, sq_lo, sq_hi) in enumerate(m.map_boxes(lo, hi, count, s.shadow_size)):
-        if count[k]:
-            assert np.all(sq_lo[:2] <= a[:2]) and np.all(b[:2] <= sq_hi[:2])
-            edge = sq_hi[:2] - sq_lo[:2]
-            assert abs(edge[0] - edge[1]) < 1e-9 * edge.max()
-
-
-def test_06_sdsm_gives_more_texels_per_pixel_than_pssm():
-    m, s = _shadow_lesson_state("06_sdsm_reduction")
-    pssm = m.rendered(s, None, partition="pssm")
-    sdsm = m.rendered(s, None, partition="sdsm")
-    assert sdsm.median_density > 1.5 * pssm.median_density
-    assert sdsm.disagreement <= pssm.disagreement
-
-
-# ---------------------------------------------------------------------------------------------
-# lessons 03 (shadow map) and 04 (light space)
-
-
-def _shadow_map_state(width=160, height=90, shadow=128, small=64):
-    """Lesson 03's state on the box-on-plane scene, after its first step's render."""
-    m = lesson("03_shadow_map")
-    s = m.State(sr.builtin_scene("box-on-plane"), width, height, shadow, small, 0.15, 0)
-    s.frame = sr.render(s.scene, width, height, cascades=1, shadow_size=shadow,
-                        shadow_filter="hard")  # fmt: skip
-    return m, s
-
-
-# ---------------------------------------------------------------------------------------------
 # lessons 07 (PSSM vs SDSM frusta) and 08 (sheared SDSM)
 
 
@@ -622,3 +553,25 @@ def test_05_hand_splits_are_softrices_and_stabilize_stops_the_shimmer():
     d = g["density"]
     assert np.nanmedian(d[4]) > 5 * np.nanmedian(d[1])  # more cascades, more texels per pixel
     assert g["shimmer"][False] > 0 and g["shimmer"][True] == 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 06
+
+
+def test_06_hand_level_one_and_boxes_are_softrices_and_sdsm_beats_pssm():
+    g = notebook("06_sdsm_reduction")
+    lib = g["levels"][1].min
+    h, w = g["level1"].shape
+    np.testing.assert_array_equal(g["level1"], lib[:h, :w])
+    d = g["depth"]
+    assert g["z_min"] == np.nanmin(d) and g["z_max"] == np.nanmax(d)  # the top level
+    pts, part, lo, hi = g["points"], g["part"], g["lo"], g["hi"]
+    for k in range(g["m"]):
+        mine = pts[part == k]
+        if len(mine):
+            np.testing.assert_allclose(lo[k], mine.min(0))
+            np.testing.assert_allclose(hi[k], mine.max(0))
+            )
+    medians = [float(k.split("median ")[1].split(" ")[0]) for k in g["shown"]]
+    assert medians[1] > 5 * medians[0]  # SDSM gives many more texels per pixel than PSSM
