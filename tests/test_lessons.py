@@ -572,6 +572,5 @@ def test_06_hand_level_one_and_boxes_are_softrices_and_sdsm_beats_pssm():
         if len(mine):
             np.testing.assert_allclose(lo[k], mine.min(0))
             np.testing.assert_allclose(hi[k], mine.max(0))
-            )
     medians = [float(k.split("median ")[1].split(" ")[0]) for k in g["shown"]]
     assert medians[1] > 5 * medians[0]  # SDSM gives many more texels per pixel than PSSM
