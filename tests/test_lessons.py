@@ -197,73 +197,7 @@ def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
 
 
 # ---------------------------------------------------------------------------------------------
-# lessons 07 (PSSM vs SDSM frusta) and 08 (sheared SDSM)
-
-
-@functools.cache
-def _frusta_state():
-    """Lesson 07's State on box-on-plane at 160 x 90, 64^2 maps, both frames rendered."""
-    m = lesson("07_sdsm_tight_frusta")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 4, 64, "hard", 200)
-    m.render_frames(s)
-    return m, s
-
-
-def test_07_sdsm_boxes_hold_their_samples_and_pssm_boxes_their_slices():
-    from softrice.shadows.cascades import slice_corners
-    from softrice.shadows.lightspace import to_light_space
-
-    m, s = _frusta_state()
-    points = s.samples()
-    sdsm = s.frames["sdsm"].shadows
-    for c in sdsm.cascades:
-        inside = points[sdsm.index == c.index]
-        if c.skipped:
-            assert len(inside) == 0
-            continue
-        assert np.all(inside >= c.lo - 1e-4) and np.all(inside <= c.hi + 1e-4)
-    pssm = s.frames["pssm"].shadows
-    for c in pssm.cascades:
-        if c.skipped:
-            continue
-        corners = to_light_space(slice_corners(s.scene.camera, 16 / 9, c.near, c.far),
-                                 s.light_view)  # fmt: skip
-        assert np.all(corners[:, :2] >= c.lo[:2] - 1e-6)
-        assert np.all(corners[:, :2] <= c.hi[:2] + 1e-6)
-    # the tight boxes are the smaller ones: SDSM's first box is smaller than PSSM's first
-    assert m.area(sdsm.cascades[0].lo, sdsm.cascades[0].hi) < m.area(
-        pssm.cascades[0].lo, pssm.cascades[0].hi
-    )
-
-
-def test_07_culling_changes_the_time_never_the_map():
-    m, s = _frusta_state()
-    faces = s.geometry.faces
-    for scheme in m.SCHEMES:
-        for c in s.frames[scheme].shadows.cascades:
-            if c.skipped:
-                continue
-            _, culled = m.time_map(s, c, faces[c.casters], repeats=1)
-            _, everything = m.time_map(s, c, faces, repeats=1)
-            np.testing.assert_array_equal(culled, c.depth)
-            np.testing.assert_array_equal(everything, c.depth)
-
-
-def test_07_window_maps_its_corners_to_the_picture_corners():
-    m = lesson("07_sdsm_tight_frusta")
-    w = m.window_around((0.0, 0.0), (4.0, 2.0), 200, margin=0.0)
-    assert (w.width, w.height) == (200, 100)
-    np.testing.assert_allclose(w.to_pixels([[0.0, 0.0], [4.0, 2.0]]), [[0, 100], [200, 0]])
-
-
-def test_07_error_picture_marks_leaks_red_and_false_shadows_blue():
-    m = lesson("07_sdsm_tight_frusta")
-    vis = np.array([[1.0, 0.0, 1.0, 0.0, np.nan]])
-    ref = np.array([[1.0, 0.0, 0.0, 1.0, np.nan]])
-    out = m.error_picture(vis, ref)
-    np.testing.assert_allclose(out[0, 2], (1.0, 0.15, 0.1))  # lit, truly shadowed
-    np.testing.assert_allclose(out[0, 3], (0.15, 0.4, 1.0))  # shadowed, truly lit
-    assert out[0, 0, 0] > out[0, 1, 0]  # agreement: lit lighter than shadowed
+# lesson 08 (sheared SDSM)
 
 
 @functools.cache
@@ -574,3 +508,23 @@ def test_06_hand_level_one_and_boxes_are_softrices_and_sdsm_beats_pssm():
             np.testing.assert_allclose(hi[k], mine.max(0))
     medians = [float(k.split("median ")[1].split(" ")[0]) for k in g["shown"]]
     assert medians[1] > 5 * medians[0]  # SDSM gives many more texels per pixel than PSSM
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 07
+
+
+def test_07_sdsm_boxes_hold_their_samples_and_are_smaller_than_pssms():
+    from softrice.shadows.lightspace import to_light_space
+
+    g = notebook("07_sdsm_tight_frusta")
+    f = g["frames"]["sdsm"]
+    p = to_light_space(f.gbuffer.position, f.shadows.light_view)
+    for c in f.shadows.cascades:
+        mine = p[f.cascade == c.index]
+        if len(mine) and not c.skipped:
+            assert np.all(mine[:, :2] >= c.lo[:2] - 1e-6) and np.all(mine[:, :2] <= c.hi[:2] + 1e-6)
+    ratio = g["ratio"][np.isfinite(g["ratio"])]
+    assert len(ratio) and np.all(ratio < 1.0)
+    kept = g["series"]
+    assert sum(kept["SDSM"]) < sum(kept["PSSM"])
