@@ -197,87 +197,6 @@ def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
 
 
 # ---------------------------------------------------------------------------------------------
-# lesson 08 (sheared SDSM)
-
-
-@functools.cache
-def _shear_state():
-    """Lesson 08's State on box-on-plane at 160 x 90, 64^2 maps, frame and cascades built."""
-    m = lesson("08_sheared_sdsm")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 4, 64, [25.0, 90.0], [8], 320)
-    m.render_frame(s)
-    return m, s
-
-
-@pytest.mark.parametrize("scheme", ["sdsm", "sheared-sdsm"])
-def test_08_hard_lookup_is_softrices_hard_lookup(scheme):
-    from softrice.shadows.cascades import cascade_visibility
-
-    m, s = _shear_state()
-    for elevation in (25.0, 63.4):
-        scene = m.with_sun(s.scene, elevation)
-        d = scene.light.direction
-        shadows = m.build_cascades(scene, s.gbuffer, s.aspect, scheme, 4, 64)
-        for bias in (m.SMALL_BIAS, m.DEFAULT_BIAS, sr.pcf.Bias(1e-3, 0.0, 0.0)):
-            ours = m.hard_lookup(s.gbuffer, shadows, d, bias,
-                                 shear_aware=scheme == "sheared-sdsm")  # fmt: skip
-            theirs = cascade_visibility(s.gbuffer, shadows, d, "hard", bias=bias)
-            np.testing.assert_array_equal(ours, theirs)
-
-
-def test_08_shear_makes_depth_height_over_sin_elevation():
-    from softrice.shadows.lightspace import to_light_space
-
-    m, s = _shear_state()
-    for elevation in (10.0, 25.0, 63.4):
-        scene = m.with_sun(s.scene, elevation)
-        sh = m.build_cascades(scene, s.gbuffer, s.aspect, "sheared-sdsm", 2, 32)
-        p = np.array([[1.0, 0.0, 2.0], [-3.0, 0.0, 0.5], [0.5, 1.0, -1.0], [2.0, 2.5, 1.0]])
-        z = to_light_space(p, sh.light_view)[:, 2]
-        np.testing.assert_allclose(z, p[:, 1] / np.sin(np.radians(elevation)), atol=1e-9)
-        assert abs(m.elevation_of(scene.light.direction) - elevation) < 1e-9
-
-
-def test_08_shear_aware_slope_is_zero_on_the_ground_and_the_plain_slope_without_shear():
-    m, s = _shear_state()
-    scene = m.with_sun(s.scene, 25.0)
-    to_light = -scene.light.direction
-    normals = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
-    sheared = m.build_cascades(scene, s.gbuffer, s.aspect, "sheared-sdsm", 1, 32)
-    plain = m.build_cascades(scene, s.gbuffer, s.aspect, "sdsm", 1, 32)
-    tan_sheared, _ = m.depth_slope(normals, sheared, to_light, True)
-    assert abs(tan_sheared[0]) < 1e-9  # the ground is flat in z'
-    tan_plain, _ = m.depth_slope(normals, plain, to_light, True)
-    tan_world, _ = m.depth_slope(normals, plain, to_light, False)
-    np.testing.assert_allclose(tan_plain, tan_world, rtol=1e-9)  # no shear: same slope
-    # a wall facing the sun is 1 / sin^2(e) times steeper in z' than in z
-    wall = np.array([[to_light[0], 0.0, to_light[2]]]) / np.hypot(to_light[0], to_light[2])
-    steep, _ = m.depth_slope(wall, sheared, to_light, True)
-    flat, _ = m.depth_slope(wall, plain, to_light, False)
-    ratio = steep / flat
-    np.testing.assert_allclose(ratio, 1 / np.sin(np.radians(25.0)) ** 2, rtol=1e-9)
-
-
-def test_08_quantise_rounds_to_steps_and_keeps_empty_texels():
-    m = lesson("08_sheared_sdsm")
-    maps = np.array([[[0.1, 0.5, 1.0, 0.999]]], np.float32)
-    q = m.quantise(maps, 4)
-    np.testing.assert_array_equal(q, np.array([[[0.125, 0.5, 1.0, 1.0]]], np.float32))
-    assert m.quantise(maps, None) is maps
-
-
-def test_08_the_shear_is_the_identity_with_the_sun_overhead():
-    m, s = _shear_state()
-    scene = m.with_sun(s.scene, 90.0)
-    np.testing.assert_array_equal(scene.light.direction, [0.0, -1.0, 0.0])
-    a, b = (m.build_cascades(scene, s.gbuffer, s.aspect, k, 4, 64) for k in m.SCHEMES)
-    for ca, cb in zip(a.cascades, b.cascades, strict=True):
-        assert ca.depth_range == cb.depth_range
-        if ca.depth is not None:
-            np.testing.assert_array_equal(ca.depth, cb.depth)
-
-
-# ---------------------------------------------------------------------------------------------
 # lessons 11 (filtering moment shadow maps) and 12 (precision)
 
 
@@ -528,3 +447,22 @@ def test_07_sdsm_boxes_hold_their_samples_and_are_smaller_than_pssms():
     assert len(ratio) and np.all(ratio < 1.0)
     kept = g["series"]
     assert sum(kept["SDSM"]) < sum(kept["PSSM"])
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 08
+
+
+def test_08_hand_shear_is_shear_matrix_and_flattens_the_floor():
+    g = notebook("08_sheared_sdsm")
+    np.testing.assert_allclose(g["library"][2, :2], g["s"], rtol=1e-12)
+    R, s = g["R"], g["s"]
+    floor = np.array([[1.0, 0.0, 2.0], [-3.0, 0.0, 0.5], [7.0, 0.0, -40.0]])  # y = 0
+    p = floor @ R.T
+    z = p[:, 2] + p[:, :2] @ s
+    np.testing.assert_allclose(z, z[0], atol=1e-9)
+    e = np.arcsin(-g["sun"][1] / np.linalg.norm(g["sun"]))
+    q = np.array([0.0, 2.0, 0.0]) @ R.T  # 2 m above the floor: z' = h / sin(e)
+    assert abs(q[2] + q[:2] @ s - z[0] - 2.0 / np.sin(e)) < 1e-9
+    ranges = g["series"]
+    assert ranges["sheared-sdsm"][-1] < ranges["sdsm"][-1] / 3
