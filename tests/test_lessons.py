@@ -272,49 +272,6 @@ def test_12_lessons_float64_lookup_is_renders_msm_lookup():
 # lessons 09 (variance shadow maps) and 10 (moment shadow maps)
 
 
-def test_09_footprint_is_the_distribution_behind_the_blurred_moments():
-    from softrice import filtering, vsm
-
-    m = lesson("09_vsm")
-    depth = np.random.default_rng(1).choice([0.1, 0.4, 0.9], size=(24, 24)).astype(np.float32)
-    blurred = filtering.gaussian_blur(vsm.moments(depth, np.float64), 2.0)
-    for i, j in ((0, 0), (11, 7), (23, 12)):
-        d, w = m.footprint(depth, i, j, 2.0)
-        assert abs(w.sum() - 1) < 1e-12 and np.all(np.diff(d) > 0)
-        np.testing.assert_allclose([w @ d, w @ d**2], blurred[i, j], atol=1e-12)
-
-
-def test_09_chebyshev_bounds_visibility_from_above_and_leaks_for_two_occluders():
-    from softrice import vsm
-
-    m = lesson("09_vsm")
-    rng = np.random.default_rng(2)
-    z_f = np.linspace(0.0, 1.0, 201)
-    for _ in range(50):
-        d = np.sort(rng.uniform(0, 1, 3))
-        w = rng.dirichlet(np.ones(3))
-        b = np.broadcast_to([w @ d, w @ d**2], (len(z_f), 2))
-        truth = 1 - m.fraction_below(d, w, z_f)
-        assert np.all(vsm.chebyshev(b, z_f, 0.0) >= truth - 1e-9)
-    d, w = np.array([0.0, 0.695]), np.array([0.25, 0.75])
-    p = vsm.chebyshev(np.array([[w @ d, w @ d**2]]), np.array([1.0]), 1e-5)[0]
-    assert 0.2 < p < 0.35  # the receiver behind both occluders is truly dark
-
-
-def test_09_hand_lookup_is_the_renderers_and_the_leak_is_where_two_occluders_mix():
-    m = lesson("09_vsm")
-    s = m.State(160, 90, 64, 2.0, scene=m.overlapping_casters())
-    s.frame = sr.render(s.scene, 160, 90, cascades=1, shadow_size=64, shadow_filter="vsm",
-                        shadow_blur=2.0)  # fmt: skip
-    vis = s.frame.visibility
-    facing = s.frame.gbuffer.mask & (s.frame.gbuffer.normal[..., 1] > 0.5)
-    for pixel in list(zip(*np.nonzero(facing), strict=True))[::37]:
-        assert abs(m.pixel_prediction(s, pixel)["p_max"] - vis[pixel]) < 1e-5
-    truth = sr.reference.ray_traced_visibility(s.scene, s.frame.gbuffer)
-    ring = m.two_occluders(s.frame, truth)
-    assert ring.sum() > 10 and vis[ring].max() > 0.15
-
-
 def test_10_three_solves_are_hamburger_and_the_representation_has_the_moments():
     from softrice import msm
 
@@ -466,3 +423,18 @@ def test_08_hand_shear_is_shear_matrix_and_flattens_the_floor():
     assert abs(q[2] + q[:2] @ s - z[0] - 2.0 / np.sin(e)) < 1e-9
     ranges = g["series"]
     assert ranges["sheared-sdsm"][-1] < ranges["sdsm"][-1] / 3
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 09
+
+
+def test_09_hand_bound_is_vsm_chebyshev_bounds_the_truth_and_light_leaks():
+    g = notebook("09_vsm")
+    np.testing.assert_array_equal(g["blurred"], g["c"].moments)
+    np.testing.assert_allclose(g["by_hand"], g["library"], rtol=1e-9, atol=1e-12)
+    assert np.all(g["library"] >= g["truth_curve"] - 1e-9)  # an upper bound
+    assert abs(g["weights"].sum() - 1) < 1e-9
+    np.testing.assert_allclose(g["weights"] @ g["depths"], g["mu"][g["i"], g["j"]], atol=1e-6)
+    assert abs(g["truth_curve"][-1]) < 1e-12 and g["library"][-1] > 0.2  # behind both: leaks
+    assert g["leak"] > 0.02
