@@ -12,7 +12,7 @@
 import numpy as np
 from _figures import chart, grid
 from _runtime import start
-from _scenes import overlapping_casters
+from _shared import footprint, overlapping_casters
 
 import softrice as sr
 from softrice import reference
@@ -57,12 +57,7 @@ L.show(grid(shown, cmap="gray"), "moments")
 mu, mean_sq = blurred[..., 0].astype(np.float64), blurred[..., 1].astype(np.float64)
 mix = (mu > 0.02) & (mu < 0.68) & (mean_sq < 0.49)  # slab and table only, no ground
 i, j = np.unravel_index(np.argmin(np.where(mix, np.abs(mu - 0.75 * 0.695), np.inf)), mu.shape)
-k = filtering.gaussian_kernel(blur)
-r = len(k) // 2
-rows = np.clip(np.arange(i - r, i + r + 1), 0, size - 1)  # clamped edges, as the blur
-cols = np.clip(np.arange(j - r, j + r + 1), 0, size - 1)
-depths, where = np.unique(c.depth[np.ix_(rows, cols)].astype(np.float64), return_inverse=True)
-weights = np.bincount(where.ravel(), weights=np.outer(k, k).ravel())
+depths, weights = footprint(c.depth, i, j, blur)
 z_f = np.linspace(0.0, 1.0, 401)
 truth_curve = 1 - (weights[None] * (depths[None] < z_f[:, None])).sum(1)
 m1, var = mu[i, j], max(mean_sq[i, j] - mu[i, j] ** 2, 1e-5)
