@@ -200,40 +200,6 @@ def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
 # lessons 11 (filtering moment shadow maps) and 12 (precision)
 
 
-@functools.cache
-def _msm_filter_state():
-    """Lesson 11's State on box-on-plane at 160 x 90, one 64^2 map, truth and edge box set."""
-    m = lesson("11_msm_filtering")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 64, 1)
-    s.truth = sr.reference.ray_traced_visibility(s.scene, m.frame(s, "hard").gbuffer)
-    s.box = m.edge_box(s.truth, 12, 21)
-    return m, s
-
-
-def test_11_edge_box_finds_the_window_with_the_most_edges():
-    m = lesson("11_msm_filtering")
-    truth = np.ones((30, 40), np.float32)
-    truth[20:, 30:] = 0.0  # one corner of shadow: its edges are near (20, 30)
-    rows, cols = m.edge_box(truth, 6, 8)
-    assert rows.start <= 20 < rows.stop and cols.start <= 30 < cols.stop
-    assert (rows.stop - rows.start, cols.stop - cols.start) == (6, 8)
-    truth[2:6, 2:6] = np.where(np.indices((4, 4)).sum(0) % 2, 0.0, 1.0)  # a checker: clutter
-    rows, cols = m.clean_edge_box(truth, 6, 8, 2)
-    assert rows.start <= 20 < rows.stop and cols.start <= 30 < cols.stop
-
-
-def test_11_msaa_softens_the_edge_and_blur_leaks_light():
-    m, s = _msm_filter_state()
-    one, eight = (m.measure(s, m.frame(s, "msm", n, 0.0)) for n in (1, 8))
-    assert eight["soft_edge"] > one["soft_edge"]
-    assert eight["disagreement"] <= one["disagreement"]
-    sharp, wide = (m.measure(s, m.frame(s, "msm", 1, g)) for g in (0.0, 4.0))
-    assert wide["leak"] > sharp["leak"] + 0.05
-    assert wide["filter_ms"] > 0.0
-    hard = m.measure(s, m.frame(s, "hard"))
-    assert hard["soft_edge"] == 0.0 and hard["levels_edge"] <= 2
-
-
 def test_12_float32_breaks_on_close_depths_without_bias():
     m = lesson("12_precision")
     assert m.float32_error(0.5, 1e-2, 0.0) < 1e-3
@@ -433,3 +399,15 @@ def test_10_hand_solves_are_hamburger_and_msm_leaks_less_than_vsm():
         k.split(":")[0]: float(k.split(": ")[1].split(" %")[0]) for k in g["shown"] if ":" in k
     }
     assert leaks["MSM"] < leaks["VSM"]
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 11
+
+
+def test_11_the_msaa_resolve_is_the_mean_of_the_samples_moments_and_blur_softens():
+    g = notebook("11_msm_filtering")
+    np.testing.assert_allclose(g["by_hand"], g["c"].moments, atol=1e-6)
+    assert g["c"].depth.shape[0] == 8  # the last render: 8 samples per texel
+    soft = [float(k.split(": ")[1].split(" %")[0]) for k in g["shown"]]
+    assert soft == sorted(soft) and soft[-1] > soft[0]  # more blur, softer edge
