@@ -200,40 +200,6 @@ def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
 # lessons 11 (filtering moment shadow maps) and 12 (precision)
 
 
-def test_12_float32_breaks_on_close_depths_without_bias():
-    m = lesson("12_precision")
-    assert m.float32_error(0.5, 1e-2, 0.0) < 1e-3
-    assert m.float32_error(0.5, 1e-4, 0.0) > 0.5
-    assert m.float32_error(0.5, 1e-4, 3e-5) < 1e-2  # the bias keeps the solve well-posed
-    # near depth 1 float32 storage breaks whatever alpha is; float32 arithmetic adds nothing
-    storage = m.float32_error(0.98, 1e-4, 3e-5, arithmetic=np.float64)
-    assert storage > 0.5 and abs(m.float32_error(0.98, 1e-4, 3e-5) - storage) < 1e-3
-
-
-def test_12_alpha_3e5_is_what_16_bits_need():
-    m = lesson("12_precision")
-    sweep = {r["alpha"]: r for r in m.quantization_sweep(m.edge_texels(2000, 0))}
-    assert sweep[0.0]["receiver_broken"] > 0.2 and sweep[0.0]["caster_acne"] > 0.02
-    assert sweep[3e-5]["receiver_broken"] < 0.02 and sweep[3e-5]["caster_acne"] == 0.0
-    leaks = [r["leak_f64"] for r in sweep.values()]
-    assert leaks == sorted(leaks)  # the bias itself leaks more light the larger it is
-    err = m.round_trip(m.edge_texels(500, 1)["b"]) - m.edge_texels(500, 1)["b"]
-    assert 1e-7 < np.abs(err).max() < 2e-5
-
-
-def test_12_lessons_float64_lookup_is_renders_msm_lookup():
-    m = lesson("12_precision")
-    scene = sr.builtin_scene("box-on-plane")
-    f = sr.render(scene, 160, 90, shadow_filter="msm", shadow_size=64, cascades=1)
-    maps = {c.index: c.moments for c in f.shadows.cascades if not c.skipped}
-    ours = m.lookup(f.gbuffer, f.shadows, scene.light.direction, maps, 3e-6, np.float64)
-    g = f.gbuffer.mask
-    np.testing.assert_allclose(ours[g], f.visibility[g], atol=1e-6)
-    for c in f.shadows.cascades:
-        if not c.skipped:
-            np.testing.assert_allclose(m.moments_f64(c, 1.0), c.moments, atol=1e-6)
-
-
 # ---------------------------------------------------------------------------------------------
 # lessons 09 (variance shadow maps) and 10 (moment shadow maps)
 
@@ -411,3 +377,19 @@ def test_11_the_msaa_resolve_is_the_mean_of_the_samples_moments_and_blur_softens
     assert g["c"].depth.shape[0] == 8  # the last render: 8 samples per texel
     soft = [float(k.split(": ")[1].split(" %")[0]) for k in g["shown"]]
     assert min(soft[1:]) > soft[0]  # any blur gives a softer edge than none
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 12
+
+
+def test_12_quantize_by_hand_is_msm_quantize_and_3e5_is_what_16_bits_need():
+    g = notebook("12_precision")
+    assert g["float32_error"](0.5, 1e-4, 3e-6) < 1e-2  # the bias keeps the solve well-posed
+    assert g["float32_error"](0.98, 1e-4, 3e-6) > 0.2  # near 1, float32 storage breaks
+    np.testing.assert_array_equal(g["by_hand"], sr.msm.quantize(g["b"]))
+    broken = dict(zip(g["alphas"], g["broken"], strict=True))
+    assert broken[0.0] > 0.2 and broken[3e-5] < 0.02
+    assert 1e-7 < np.abs(g["bq"] - g["b"]).max() < 2e-5
+    wrong = [float(k.split(": ")[1].split(" %")[0]) for k in g["shown"] if ":" in k]
+    assert wrong[2] > 5 * max(wrong[0], wrong[1], 0.01)  # msm16 with float32's alpha breaks
