@@ -197,14 +197,6 @@ def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
 
 
 # ---------------------------------------------------------------------------------------------
-# lessons 11 (filtering moment shadow maps) and 12 (precision)
-
-
-# ---------------------------------------------------------------------------------------------
-# lessons 09 (variance shadow maps) and 10 (moment shadow maps)
-
-
-# ---------------------------------------------------------------------------------------------
 # lesson 02
 
 
@@ -393,3 +385,15 @@ def test_12_quantize_by_hand_is_msm_quantize_and_3e5_is_what_16_bits_need():
     assert 1e-7 < np.abs(g["bq"] - g["b"]).max() < 2e-5
     wrong = [float(k.split(": ")[1].split(" %")[0]) for k in g["shown"] if ":" in k]
     assert wrong[2] > 5 * max(wrong[0], wrong[1], 0.01)  # msm16 with float32's alpha breaks
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 13
+
+
+def test_13_hand_pixel_is_line_sampling_and_the_error_falls_like_one_over_sqrt_n():
+    g = notebook("13_line_sampling")
+    assert abs(g["by_hand"] - g["library"]) < 1e-6
+    rmse = dict(zip(g["counts"], g["rmse"], strict=True))
+    assert rmse[1000] < rmse[100] < rmse[10] < rmse[1]
+    assert 0.03 < rmse[1000] / rmse[10] < 0.3  # 1 / sqrt(100) = 0.1
