@@ -20,8 +20,8 @@ from _figures import chart, finish, grid
 from _runtime import start
 
 import softrice as sr
+from softrice.obscurance import default_radius, pixel_radius
 from softrice.obscurance import line_sampling as ls
-from softrice.obscurance._common import default_radius, pixel_radius
 from softrice.reference.obscurance import exhaustive_obscurance
 
 L = start(__file__, width=480, height=270)

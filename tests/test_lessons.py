@@ -397,3 +397,20 @@ def test_13_hand_pixel_is_line_sampling_and_the_error_falls_like_one_over_sqrt_n
     rmse = dict(zip(g["counts"], g["rmse"], strict=True))
     assert rmse[1000] < rmse[100] < rmse[10] < rmse[1]
     assert 0.03 < rmse[1000] / rmse[10] < 0.3  # 1 / sqrt(100) = 0.1
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 14
+
+
+def test_14_hand_v_c_is_area_sampling_and_it_is_near_the_exact_integral():
+    from softrice.obscurance import area_sampling as asm
+
+    g = notebook("14_area_sampling")
+    assert abs(g["by_hand"] - g["library"]) < 1e-6  # the library returns float32
+    d, mu, h, R = g["d"], g["mu"], g["h"], g["R"]
+    assert abs(float(asm.uniform_ramp_mean(d, R, mu - h, mu + h)) - g["by_hand"]) < 1e-9
+    z = np.linspace(mu - h, mu + h, 200001)  # and by brute force over Z uniform on [lo, hi]
+    assert abs(np.mean(np.clip((d - z) / (2 * R) + 0.5, 0, 1)) - g["by_hand"]) < 1e-4
+    err = np.sqrt(np.nanmean((g["area"] - g["exact"]) ** 2))
+    assert err < 0.1
