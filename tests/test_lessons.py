@@ -414,3 +414,25 @@ def test_14_hand_v_c_is_area_sampling_and_it_is_near_the_exact_integral():
     assert abs(np.mean(np.clip((d - z) / (2 * R) + 0.5, 0, 1)) - g["by_hand"]) < 1e-4
     err = np.sqrt(np.nanmean((g["area"] - g["exact"]) ** 2))
     assert err < 0.1
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 15
+
+
+def test_15_hand_obscurance_is_mbvo_and_the_three_points_have_the_moments():
+    from softrice import msm
+
+    g = notebook("15_mbvo")
+    assert abs(g["by_hand"] - g["library"]) < 1e-6
+    t, i, j = g["t"], g["i"], g["j"]
+    u = t["warp"].to_u(t["z"][i, j])
+    b = msm.bias_moments(t["b"][i, j], 3e-5, dtype=np.float64)
+    powers = np.vander(u, 5, increasing=True)[:, 1:]  # u, ..., u^4
+    np.testing.assert_allclose(t["w"][i, j] @ powers, b, atol=1e-4)
+    assert abs(t["w"][i, j].sum() - 1) < 1e-9
+    rmse = {
+        k: np.sqrt(np.nanmean((o - g["exact"]) ** 2))
+        for k, o in (("m", g["ours"]), ("a", g["area"]))
+    }
+    assert rmse["m"] < 0.1 and rmse["a"] < 0.1
