@@ -14,7 +14,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import softrice as sr
@@ -467,38 +466,6 @@ def test_lessons_errors(tmp_path, capsys, monkeypatch):
     assert cli.main(["lessons"]) == 1
     line = error_line(capsys.readouterr().err)
     assert str(tmp_path / "nowhere") in line and "pip install -e" in line
-
-
-# ---------------------------------------------------------------------------------------------
-# lesson 16 (the deferred pipeline): what its text claims
-
-
-def _lesson16_state():
-    sys.path.insert(0, str(LESSONS))
-    import _lesson
-
-    m = _lesson.load(LESSONS / "16_deferred.py")
-    s = m.State("box-on-plane", 48, 27, "balanced", 64, 0)
-    s.scene = sr.builtin_scene("box-on-plane")
-    s.frame = sr.render(s.scene, 48, 27, **s.settings)
-    return m, s
-
-
-def test_lesson16_formula_is_the_renderers_and_terms_switch_off():
-    m, s = _lesson16_state()
-    f = s.frame
-    g = f.gbuffer.mask
-    t = m.shading_terms(s)
-    # float64 formula vs the renderer's float32 result: a few float32 ulps of colours <= ~1.5
-    assert abs(t["image"][g] - f.image[g]).max() < 1e-6
-    frames = list(m.reshaded(s).values())  # on/on, on/off, off/on, off/off
-    assert abs(frames[0][g] - f.image[g]).max() < 1e-6
-    # switching a darkening term off can only brighten a pixel, and does somewhere
-    for brighter, darker in ((frames[1], frames[0]), (frames[2], frames[0]),
-                             (frames[3], frames[1]), (frames[3], frames[2])):  # fmt: skip
-        assert np.all(brighter[g] >= darker[g] - 1e-7) and np.any(brighter[g] > darker[g])
-    i, j = m.example_pixel(s)
-    assert g[i, j]
 
 
 def test_tradeoff_is_wired_into_the_cli(capsys, tmp_path):

@@ -436,3 +436,22 @@ def test_15_hand_obscurance_is_mbvo_and_the_three_points_have_the_moments():
         for k, o in (("m", g["ours"]), ("a", g["area"]))
     }
     assert rmse["m"] < 0.1 and rmse["a"] < 0.1
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 16
+
+
+def test_16_formula_is_the_renderers_terms_switch_off_and_obscurance_matters_in_shadow():
+    g = notebook("16_deferred")
+    m, frame = g["m"], g["frame"]
+    assert abs(g["by_hand"][m] - frame.image[m]).max() < 1e-6
+    s = g["shaded"]
+    both, shadows, obsc, neither = (s[k][m] for k in s)
+    np.testing.assert_allclose(both, frame.image[m], atol=1e-6)
+    for brighter, darker in ((shadows, both), (obsc, both), (neither, shadows), (neither, obsc)):
+        assert np.all(brighter >= darker - 1e-7) and np.any(brighter > darker)
+    lum, shadowed, lit = g["luminance"], g["shadowed"], g["lit"]
+    loss = {k: 1 - lum["shadows + obscurance"][w].mean() / lum["shadows only"][w].mean()
+            for k, w in (("shadow", shadowed), ("sun", lit))}  # fmt: skip
+    assert loss["shadow"] > 2 * loss["sun"] > 0
