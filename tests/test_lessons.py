@@ -4,7 +4,7 @@ they claim.
 Every ``lessons/NN_*.py`` is found by glob. A notebook lesson (a jupytext "percent" script)
 is run once at its small size (``--small --no-pause``) into a temporary folder; its module
 globals are kept, so the tests below can check a lesson's headline number against what
-softrice returns. Lessons not yet rewritten as notebooks keep their ``main``/``STEPS`` form.
+softrice returns.
 """
 
 from __future__ import annotations
@@ -28,17 +28,10 @@ from softrice import transforms
 LESSONS = Path(__file__).resolve().parent.parent / "lessons"
 LESSON_FILES = sorted(LESSONS.glob("[0-9][0-9]_*.py"))
 NOTEBOOKS = [p for p in LESSON_FILES if p.read_text(encoding="utf-8").startswith("# %%")]
-SCRIPTS = [p for p in LESSON_FILES if p not in NOTEBOOKS]
 MAX_LINES, STEPS = 250, range(3, 7)
 sys.path.insert(0, str(LESSONS))
 
-import _lesson  # noqa: E402  (lessons/ is not a package)
-import _runtime  # noqa: E402
-
-
-@functools.cache
-def lesson(stem: str):
-    return _lesson.load(LESSONS / f"{stem}.py")
+import _runtime  # noqa: E402  (lessons/ is not a package)
 
 
 @functools.cache
@@ -69,9 +62,10 @@ def no_tty(monkeypatch):
     monkeypatch.setattr("builtins.input", no_input)
 
 
-def test_lessons_are_found():
+def test_lessons_are_found_and_every_one_is_a_notebook():
     stems = [p.stem for p in LESSON_FILES]
-    assert "01_triangles" in stems and "02_visibility_buffer" in stems
+    assert "01_triangles" in stems and "16_deferred" in stems
+    assert NOTEBOOKS == LESSON_FILES
 
 
 # ---------------------------------------------------------------------------------------------
@@ -139,33 +133,6 @@ def test_walk_through_pauses_only_at_a_terminal(monkeypatch, tmp_path):
     assert _runtime.start(str(path), argv=["--no-pause"]).pause() is False
     assert run.pause() is True and len(calls) == 1
     assert run.small and run.width < _runtime.start(str(path), argv=[]).width
-
-
-# ---------------------------------------------------------------------------------------------
-# every lesson not yet a notebook
-
-
-@pytest.mark.parametrize("path", SCRIPTS, ids=lambda p: p.stem)
-def test_lesson_runs_and_writes_every_step(path, tmp_path, capsys, no_tty):
-    module = lesson(path.stem)
-    out = tmp_path / path.stem
-    assert module.main([*module.TEST_ARGS, "--no-pause", "--out", str(out)]) == 0
-    written = set(out.iterdir())
-    for k in range(1, len(module.STEPS) + 1):
-        pngs = sorted(out.glob(f"step{k:02d}_*.png"))
-        assert pngs, f"step {k} of {path.stem} wrote no PNG"
-        for png in pngs:
-            image = iio.imread(png)
-            assert image.ndim == 3 and image.shape[2] == 3 and min(image.shape[:2]) >= 8
-            assert image.std() > 0, f"{png.name} is a flat colour"
-            written.discard(png)
-        for gif in out.glob(f"step{k:02d}_*.gif"):  # animations: more than one frame
-            assert iio.imread(gif, index=None).shape[0] > 1, f"{gif.name} does not move"
-            written.discard(gif)
-    assert not written, f"unexpected files: {sorted(p.name for p in written)}"
-    text = capsys.readouterr().out
-    n = len(module.STEPS)
-    assert f"Step {n} of {n}" in text and "Done:" in text
 
 
 # ---------------------------------------------------------------------------------------------

@@ -607,19 +607,14 @@ def _lessons(number: str | None, lesson_args: list[str]) -> int:
     folder = str(files[n].parent)
     if folder not in sys.path:
         sys.path.insert(0, folder)  # the lessons import their shared _runtime module
-    if files[n].read_text(encoding="utf-8").startswith("# %%"):  # a notebook lesson
-        import runpy
+    import runpy  # a lesson is a notebook script: run it as `python lessons/NN_name.py` would
 
-        saved, sys.argv = sys.argv, [str(files[n]), *lesson_args]
-        try:
-            runpy.run_path(str(files[n]), run_name="__main__")
-        finally:
-            sys.argv = saved
-        return 0
-    import _lesson
-
-    module = _lesson.load(files[n])
-    return int(module.main(list(lesson_args)) or 0)
+    saved, sys.argv = sys.argv, [str(files[n]), *lesson_args]
+    try:
+        runpy.run_path(str(files[n]), run_name="__main__")
+    finally:
+        sys.argv = saved
+    return 0
 
 
 # ---------------------------------------------------------------------------------------------
