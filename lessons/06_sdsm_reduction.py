@@ -26,16 +26,15 @@ depth = g.view_depth  # NaN where no surface
 # ## Step 1 — Reduction 1-4
 #
 # Level $k$ holds, for each $2^k \times 2^k$ block of pixels, the minimum and the maximum of
-# its depths (empty pixels are skipped). Level 1 by hand is four strided views and a
-# `nanmin`; `reduce.minmax_pyramid` builds every level. The last level is one texel:
+# its depths (empty pixels are skipped). Level 1 by hand is four strided views and an
+# `fmin`; `reduce.minmax_pyramid` builds every level. The last level is one texel:
 # $[z_{min}, z_{max}]$ of everything on screen.
 
 # %%
 levels = reduce.minmax_pyramid(depth)
 h2, w2 = depth.shape[0] // 2 * 2, depth.shape[1] // 2 * 2
-quads = np.stack([depth[a:h2:2, b:w2:2] for a in (0, 1) for b in (0, 1)])
-with np.errstate(all="ignore"):
-    level1 = np.nanmin(quads, axis=0)
+a, b, c, d = (depth[r:h2:2, q:w2:2] for r in (0, 1) for q in (0, 1))  # the 2x2 blocks
+level1 = np.fmin(np.fmin(a, b), np.fmin(c, d))  # fmin skips NaN (empty) unless both are
 z_min, z_max = float(levels[-1].min[0, 0]), float(levels[-1].max[0, 0])
 L.say(f"{len(levels)} levels; z_min = {z_min:.3f} m, z_max = {z_max:.1f} m "
       f"(camera near {camera.near} m, far {camera.far} m)")  # fmt: skip

@@ -50,8 +50,7 @@ def grid(
         rows, columns, squeeze=False, dpi=DPI, figsize=(PANEL_WIDTH * columns, height)
     )
     shown = None
-    colours = plt.get_cmap(cmap).copy()
-    colours.set_bad(BACKGROUND)  # NaN: no surface, the renderer's background colour
+    colours = plt.get_cmap(cmap).with_extremes(bad=BACKGROUND)  # NaN: no surface
     for ax, (name, image) in zip(axes.flat, items, strict=False):
         image = np.asarray(image)
         if image.ndim == 2:
