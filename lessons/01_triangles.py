@@ -17,7 +17,7 @@ import softrice as sr
 from softrice.raster import SUBPIXEL
 from softrice.transforms import window_to_clip
 
-L = start(__file__, width=16, height=12, small=(12, 9))
+L = start("01_triangles", width=16, height=12, small=(12, 9))
 W, H = L.width, L.height
 
 

@@ -17,7 +17,7 @@ from softrice import images
 from softrice.deferred import shade, to_display
 from softrice.transforms import to_clip
 
-L = start(__file__, width=640, height=360)
+L = start("02_visibility_buffer", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
 geo, camera = scene.merged(), scene.camera
 

@@ -20,7 +20,7 @@ from softrice.shadows.pcf import Bias
 from softrice.transforms import to_clip
 from softrice.views import display_image
 
-L = start(__file__, width=640, height=360)
+L = start("03_shadow_map", width=640, height=360)
 scene = sr.builtin_scene("box-on-plane")
 size = 128 if L.small else 512
 

@@ -18,7 +18,7 @@ from softrice.shadows import lightspace
 from softrice.shadows.cascades import slice_corners
 from softrice.shadows.splits import practical_splits
 
-L = start(__file__, width=640, height=360)
+L = start("04_light_space", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
 camera, sun = scene.camera, np.asarray(scene.light.direction, np.float64)
 aspect = L.width / L.height

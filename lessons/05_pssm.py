@@ -18,7 +18,7 @@ from softrice import images
 from softrice.shadows import splits
 from softrice.views import cascade_to_rgb, display_image
 
-L = start(__file__, width=640, height=360)
+L = start("05_pssm", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
 near, far, m = scene.camera.near, scene.camera.far, 4
 size = 128 if L.small else 1024

@@ -16,7 +16,7 @@ import softrice as sr
 from softrice.shadows import lightspace, reduce, splits
 from softrice.views import CASCADE_COLOURS, cascade_to_rgb
 
-L = start(__file__, width=640, height=360)
+L = start("06_sdsm_reduction", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
 camera, m = scene.camera, 4
 g = sr.render(scene, L.width, L.height, shadow_filter=None).gbuffer

@@ -18,7 +18,7 @@ from softrice import reference
 from softrice.shadows.lightspace import to_light_space
 from softrice.views import CASCADE_COLOURS, cascade_to_rgb
 
-L = start(__file__, width=640, height=360)
+L = start("07_sdsm_tight_frusta", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
 m, size = 4, 128 if L.small else 1024
 frames = {p: sr.render(scene, L.width, L.height, partition=p, cascades=m, shadow_size=size,

@@ -25,7 +25,7 @@ from softrice import reference
 from softrice.shadows.cascades import shear_matrix
 from softrice.shadows.lightspace import light_basis, to_light_space
 
-L = start(__file__, width=640, height=360)
+L = start("08_sheared_sdsm", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
 m, size = 4, 128 if L.small else 512
 frames = {p: sr.render(scene, L.width, L.height, partition=p, cascades=m, shadow_size=size,

@@ -19,7 +19,7 @@ from softrice import reference
 from softrice.shadows import filtering, vsm
 from softrice.views import display_image
 
-L = start(__file__, width=640, height=360)
+L = start("09_vsm", width=640, height=360)
 scene, blur = overlapping_casters(), 2.0
 size = 64 if L.small else 256
 frame = sr.render(scene, L.width, L.height, cascades=1, shadow_size=size, shadow_filter="vsm",

@@ -18,7 +18,7 @@ import softrice as sr
 from softrice import reference
 from softrice.shadows import msm
 
-L = start(__file__, width=640, height=360)
+L = start("10_msm", width=640, height=360)
 scene, blur, alpha = overlapping_casters(), 2.0, 3e-5
 size = 64 if L.small else 256
 frame = sr.render(scene, L.width, L.height, cascades=1, shadow_size=size, shadow_filter="msm",

@@ -17,7 +17,7 @@ import softrice as sr
 from softrice import reference
 from softrice.shadows import msm
 
-L = start(__file__, width=640, height=360)
+L = start("11_msm_filtering", width=640, height=360)
 scene = sr.builtin_scene("box-on-plane")
 size = 64 if L.small else 128  # a coarse map, so the texels show
 

@@ -18,7 +18,7 @@ import softrice as sr
 from softrice import reference
 from softrice.shadows import msm
 
-L = start(__file__, width=640, height=360)
+L = start("12_precision", width=640, height=360)
 F64, F32 = np.float64, np.float32
 
 # %% [markdown]

@@ -24,7 +24,7 @@ from softrice.obscurance import default_radius, pixel_radius
 from softrice.obscurance import line_sampling as ls
 from softrice.reference.obscurance import exhaustive_obscurance
 
-L = start(__file__, width=480, height=270)
+L = start("13_line_sampling", width=480, height=270)
 scene = sr.builtin_scene("sushi-bar")
 depth = sr.render(scene, L.width, L.height, shadow_filter=None).gbuffer.view_depth
 fov, R, seed = scene.camera.fov_y, default_radius(depth), L.seed

@@ -23,7 +23,7 @@ from softrice.obscurance.line_sampling import line_sampling
 from softrice.reference.obscurance import exhaustive_obscurance
 from softrice.views import display_image
 
-L = start(__file__, width=480, height=270)
+L = start("14_area_sampling", width=480, height=270)
 scene = sr.builtin_scene("sushi-bar")
 depth = sr.render(scene, L.width, L.height, shadow_filter=None).gbuffer.view_depth
 fov, R = scene.camera.fov_y, default_radius(depth)

@@ -21,7 +21,7 @@ from softrice import images
 from softrice.deferred import shade, to_display
 from softrice.views import cascade_to_rgb, display_image
 
-L = start(__file__, width=640, height=360)
+L = start("16_deferred", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
 frame = sr.render(scene, L.width, L.height, partition="sdsm", cascades=4,
                   shadow_size=256 if L.small else 1024, obscurance="mbvo")  # fmt: skip

@@ -3,7 +3,7 @@
 A lesson is a jupytext "percent" script (``# %%`` code cells, ``# %% [markdown]`` prose
 cells). Its first code cell is one line::
 
-    L = start(__file__, width=640, height=360)
+    L = start("05_pssm", width=640, height=360)
 
 and each step ends in ``L.show(picture, "name")``. The same file then works three ways:
 
@@ -132,10 +132,12 @@ def save(picture, path: Path) -> Path:
     return path
 
 
-def start(file: str, width: int = 640, height: int = 360, small=SMALL, argv=None) -> Lesson:
-    """The lesson's :class:`Lesson`: its default size, its ``small`` size (tests, CI), and
-    the command line ``argv`` (``sys.argv[1:]`` if None; ignored in a notebook)."""
-    p = argparse.ArgumentParser(prog=f"lessons/{Path(file).name}")
+def start(name: str, width: int = 640, height: int = 360, small=SMALL, argv=None) -> Lesson:
+    """The :class:`Lesson` ``name`` (the file stem, e.g. ``"05_pssm"``; a notebook has no
+    ``__file__``): its default size, its ``small`` size (tests, CI), and the command line
+    ``argv`` (``sys.argv[1:]`` if None; ignored in a notebook)."""
+    path = Path(name) if name.endswith(".py") else HERE / f"{name}.py"
+    p = argparse.ArgumentParser(prog=f"lessons/{path.name}")
     p.add_argument("--no-pause", action="store_true", help="do not wait for Enter")
     p.add_argument("--small", action="store_true", help=f"run at {small[0]} x {small[1]}")
     p.add_argument("--width", type=int, default=None, help=f"pixels ({width})")
@@ -153,4 +155,4 @@ def start(file: str, width: int = 640, height: int = 360, small=SMALL, argv=None
             setattr(args, axis, default[k])
         elif value < 8:
             p.error(f"--{axis} must be at least 8 pixels, got {value}")
-    return Lesson(Path(file).resolve(), args, walk=not notebook)
+    return Lesson(path.resolve(), args, walk=not notebook)

@@ -86,6 +86,7 @@ def test_notebook_lesson_has_the_shape_of_a_lesson(path):
     kinds = [c.cell_type for c in nb.cells]
     assert kinds[0] == "markdown" and "code" in kinds
     assert nb.cells[0].source.startswith(f"# Lesson {path.stem[:2]} ")
+    assert f'L = start("{path.stem}"' in text  # the runtime finds the file by its name
     steps = shows(path)
     assert len(steps) in STEPS, f"{path.stem}: {len(steps)} steps, expected 3-6"
     headings = re.findall(r"^# ## Step (\d+) ", text, flags=re.M)
@@ -127,12 +128,13 @@ def test_walk_through_pauses_only_at_a_terminal(monkeypatch, tmp_path):
     calls = []
     monkeypatch.setattr("builtins.input", lambda *a: calls.append(a) or "")
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))
-    run = _runtime.start(str(path), argv=["--small", "--out", str(tmp_path)])
+    run = _runtime.start(path.stem, argv=["--small", "--out", str(tmp_path)])
     assert run.pause() is False
     monkeypatch.setattr(sys, "stdin", FakeTTY(""))
-    assert _runtime.start(str(path), argv=["--no-pause"]).pause() is False
+    assert _runtime.start(path.stem, argv=["--no-pause"]).pause() is False
     assert run.pause() is True and len(calls) == 1
-    assert run.small and run.width < _runtime.start(str(path), argv=[]).width
+    assert run.small and run.width < _runtime.start(path.stem, argv=[]).width
+    assert run.path == path
 
 
 # ---------------------------------------------------------------------------------------------

@@ -593,7 +593,7 @@ def _lessons(number: str | None, lesson_args: list[str]) -> int:
         width = max(len(p.stem[3:]) for p in files.values())
         for n, path in files.items():
             print(f"{n:02d}  {path.stem[3:]:<{width}}  {lesson_summary(path)}")
-        print("\nrun one: softrice lessons N [--no-pause] [--width W --height H] "
+        print("\nrun one: softrice lessons N [--no-pause] [--small] [--width W --height H] "
               "(pictures go to lessons-out/NN_name/)")  # fmt: skip
         return 0
     try:
