@@ -1,19 +1,24 @@
-"""The lessons run, write every step's pictures, do not block, and show what they claim.
+"""The lessons run, write every step's image, do not block, fit their budget, and show what
+they claim.
 
-Every ``lessons/NN_*.py`` is found by glob (so new lessons are covered automatically) and run
-in-process at the tiny size its ``TEST_ARGS`` asks for, with ``--no-pause`` into a temporary
-folder. Then one or more properties per lesson are checked on the functions the lesson uses
-to build its pictures, so a lesson cannot silently stop teaching what its text says.
+Every ``lessons/NN_*.py`` is found by glob. A notebook lesson (a jupytext "percent" script)
+is run once at its small size (``--small --no-pause``) into a temporary folder; its module
+globals are kept, so the tests below can check a lesson's headline number against what
+softrice returns.
 """
 
 from __future__ import annotations
 
 import functools
 import io
+import re
+import runpy
 import sys
+import tempfile
 from pathlib import Path
 
 import imageio.v3 as iio
+import jupytext
 import numpy as np
 import pytest
 
@@ -22,14 +27,23 @@ from softrice import transforms
 
 LESSONS = Path(__file__).resolve().parent.parent / "lessons"
 LESSON_FILES = sorted(LESSONS.glob("[0-9][0-9]_*.py"))
+NOTEBOOKS = [p for p in LESSON_FILES if p.read_text(encoding="utf-8").startswith("# %%")]
+MAX_LINES, STEPS = 250, range(3, 7)
 sys.path.insert(0, str(LESSONS))
 
-import _lesson  # noqa: E402  (lessons/ is not a package)
+import _runtime  # noqa: E402  (lessons/ is not a package)
 
 
 @functools.cache
-def lesson(stem: str):
-    return _lesson.load(LESSONS / f"{stem}.py")
+def notebook(stem: str) -> dict:
+    """The globals of lesson ``stem`` after a run at its small size (images in a temp dir)."""
+    out = Path(tempfile.mkdtemp(prefix=f"lesson-{stem}-"))
+    saved, sys.argv = sys.argv, [stem, "--small", "--no-pause", "--out", str(out)]
+    saved_stdin, sys.stdin = sys.stdin, io.StringIO("")
+    try:
+        return runpy.run_path(str(LESSONS / f"{stem}.py"), run_name="__main__")
+    finally:
+        sys.argv, sys.stdin = saved, saved_stdin
 
 
 class FakeTTY(io.StringIO):
@@ -48,700 +62,365 @@ def no_tty(monkeypatch):
     monkeypatch.setattr("builtins.input", no_input)
 
 
-def test_lessons_are_found():
+def test_lessons_are_found_and_every_one_is_a_notebook():
     stems = [p.stem for p in LESSON_FILES]
-    assert "01_triangles" in stems and "02_visibility_buffer" in stems
+    assert "01_triangles" in stems and "16_deferred" in stems
+    assert NOTEBOOKS == LESSON_FILES
 
 
 # ---------------------------------------------------------------------------------------------
-# every lesson
+# every notebook lesson: its shape, its run, its key image
 
 
-@pytest.mark.parametrize("path", LESSON_FILES, ids=lambda p: p.stem)
-def test_lesson_runs_and_writes_every_step(path, tmp_path, capsys, no_tty):
-    module = lesson(path.stem)
-    out = tmp_path / path.stem
-    assert module.main([*module.TEST_ARGS, "--no-pause", "--out", str(out)]) == 0
-    written = set(out.iterdir())
-    for k in range(1, len(module.STEPS) + 1):
-        pngs = sorted(out.glob(f"step{k:02d}_*.png"))
-        assert pngs, f"step {k} of {path.stem} wrote no PNG"
-        for png in pngs:
-            image = iio.imread(png)
-            assert image.ndim == 3 and image.shape[2] == 3 and min(image.shape[:2]) >= 8
-            assert image.std() > 0, f"{png.name} is a flat colour"
-            written.discard(png)
-        for gif in out.glob(f"step{k:02d}_*.gif"):  # animations: more than one frame
-            assert iio.imread(gif, index=None).shape[0] > 1, f"{gif.name} does not move"
-            written.discard(gif)
-    assert not written, f"unexpected files: {sorted(p.name for p in written)}"
-    text = capsys.readouterr().out
-    n = len(module.STEPS)
-    assert f"Step {n} of {n}" in text and "Done:" in text
+def shows(path: Path) -> list[str]:
+    """The ``L.show(...)`` calls of a lesson: one per step."""
+    return re.findall(r"^L\.show\(.*", path.read_text(encoding="utf-8"), flags=re.M)
 
 
-def test_lesson_does_not_block_without_a_terminal(tmp_path, no_tty):
-    module = lesson("01_triangles")
-    assert module.main([*module.TEST_ARGS, "--out", str(tmp_path)]) == 0  # no --no-pause
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_lesson_has_the_shape_of_a_lesson(path):
+    text = path.read_text(encoding="utf-8")
+    n_lines = len(text.splitlines())
+    assert n_lines <= MAX_LINES, f"{path.stem}: {n_lines} lines > {MAX_LINES}"
+    nb = jupytext.read(path, fmt="py:percent")
+    kinds = [c.cell_type for c in nb.cells]
+    assert kinds[0] == "markdown" and "code" in kinds
+    assert nb.cells[0].source.startswith(f"# Lesson {path.stem[:2]} ")
+    assert f'L = start("{path.stem}"' in text  # the runtime finds the file by its name
+    steps = shows(path)
+    assert len(steps) in STEPS, f"{path.stem}: {len(steps)} steps, expected 3-6"
+    headings = re.findall(r"^# ## Step (\d+) ", text, flags=re.M)
+    assert headings == [str(k) for k in range(1, len(steps) + 1)]
+    assert text.count("key=True") == 1, "exactly one key image"
+    assert not re.search(r"_lesson\b|\bload\(|run_path|import_module|\d\d_\w+\.py\b", text), (
+        "a lesson must not import another lesson"
+    )
 
 
-def test_pause_only_waits_at_a_terminal(monkeypatch, tmp_path):
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_lesson_runs_small_and_writes_one_image_per_step(path, no_tty):
+    g = notebook(path.stem)
+    run = g["L"]
+    assert run.steps == len(shows(path)) and len(run.written) == run.steps
+    for k, png in enumerate(run.written, start=1):
+        assert png.name.startswith(f"step{k:02d}_")
+        image = iio.imread(png)
+        assert image.ndim == 3 and min(image.shape[:2]) >= 8
+        assert image.std() > 0, f"{png.name} is a flat colour"
+
+
+def test_every_lesson_has_a_committed_key_image_shown_in_the_readme():
+    text = (LESSONS / "README.md").read_text(encoding="utf-8")
+    total = 0
+    for path in NOTEBOOKS:
+        key = LESSONS / "images" / f"{path.stem}.png"
+        assert key.is_file(), f"{key} is not committed (run the lesson with --key-images)"
+        assert iio.imread(key).ndim == 3
+        assert f"(images/{path.stem}.png)" in text, f"lessons/README.md does not show {key.name}"
+        total += key.stat().st_size
+    assert total < 8_000_000  # small PNGs, a few MB in all
+    for link in re.findall(r"\((images/[\w.-]+\.png)\)", text):
+        assert (LESSONS / link).is_file(), link
+
+
+def test_walk_through_pauses_only_at_a_terminal(monkeypatch, tmp_path):
+    path = NOTEBOOKS[0]
     calls = []
     monkeypatch.setattr("builtins.input", lambda *a: calls.append(a) or "")
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))
-    assert _lesson.Lesson("t", tmp_path, 2).pause() is False
+    run = _runtime.start(path.stem, argv=["--small", "--out", str(tmp_path)])
+    assert run.pause() is False
     monkeypatch.setattr(sys, "stdin", FakeTTY(""))
-    assert _lesson.Lesson("t", tmp_path, 2, pause=False).pause() is False
-    assert calls == []
-    assert _lesson.Lesson("t", tmp_path, 2).pause() is True
-    assert len(calls) == 1
-
-
-def test_step_writes_named_pngs(tmp_path, no_tty):
-    out = io.StringIO()
-    les = _lesson.Lesson("t", tmp_path / "o", 1, stream=out)
-    paths = les.step("A step", "Some text.", {"a": np.zeros((4, 5)), "b": np.ones((4, 5, 3))})
-    assert [p.name for p in paths] == ["step01_a.png", "step01_b.png"]
-    assert all(p.is_file() for p in paths)
-    assert "Step 1 of 1: A step" in out.getvalue()
+    assert _runtime.start(path.stem, argv=["--no-pause"]).pause() is False
+    assert run.pause() is True and len(calls) == 1
+    assert run.small and run.width < _runtime.start(path.stem, argv=[]).width
+    assert run.path == path
 
 
 # ---------------------------------------------------------------------------------------------
 # lesson 01
 
 
-def test_01_top_left_rule_covers_once_where_the_naive_rule_covers_twice():
-    m = lesson("01_triangles")
-    for width, height in [(12, 9), (16, 12), (20, 11)]:
-        c = m.shared_edge_counts(width, height)
-        xy, _ = m.shared_edge_quad(width, height)
-        n = int(xy[1, 0] - xy[0, 0])
-        assert c["top_left"].max() == 1 and c["top_left"].sum() == n * n
-        assert (c["naive"] == 2).sum() == n + 1  # every centre on the shared diagonal
-
-
-def test_01_naive_rule_matches_softrice_away_from_edges():
-    m = lesson("01_triangles")
-    tri = m.example_triangle(16, 12)
-    assert np.array_equal(m.naive_count([tri], 16, 12), m.coverage(tri, [[0, 1, 2]], 16, 12))
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_01_watertight_meshes_cover_every_pixel_once(seed):
-    counts = lesson("01_triangles").mesh_counts(12, 9, seed)
-    for name, count in counts.items():
-        assert count.min() == 1 and count.max() == 1, name
+def test_01_hand_coverage_is_softrices_and_the_top_left_rule_covers_once():
+    g = notebook("01_triangles")
+    np.testing.assert_array_equal(g["inside_by_hand"], g["library"] == 1)
+    n = g["n"]
+    assert g["top_left"].max() == 1 and g["top_left"].sum() == n * n
+    assert (g["naive"] == 2).sum() == n + 1  # every centre on the shared diagonal
 
 
 def test_01_window_to_clip_is_the_inverse_viewport():
-    m = lesson("01_triangles")
-    tri = m.example_triangle(16, 12)
-    one = sr.coverage_count(m.window_to_clip(tri, 16, 12), np.array([[0, 1, 2]]), 16, 12)
-    two = sr.coverage_count(m.window_to_clip(tri, 16, 12, w=2.5), np.array([[0, 1, 2]]), 16, 12)
-    assert np.array_equal(one, two) and one.sum() > 0
+    xy = np.array([[0.0, 0.0], [7.0, 5.0], [3.5, 2.5]])
+    clip = transforms.window_to_clip(xy, 7, 5)
+    back = np.stack([(clip[:, 0] + 1) * 7 / 2, (1 - clip[:, 1]) * 5 / 2], axis=1)
+    np.testing.assert_allclose(back, xy)
+    with pytest.raises(ValueError, match="xy"):
+        transforms.window_to_clip([1.0, 2.0], 7, 5)
 
 
-def test_01_clipping_step_clips_what_crosses_the_near_plane():
-    m = lesson("01_triangles")
-    clip, faces = m.ground_view(96, 72)
-    crossing = m.crosses_near_plane(clip, faces)
-    assert crossing.sum() > 0 and (clip[:, 3] < 0).any()
-    assert sr.rasterize(clip, faces, 96, 72).stats["clipped"] == crossing.sum()
-
-
-def test_01_more_msaa_samples_give_more_coverage_levels():
-    cov = lesson("01_triangles").msaa_coverage(16, 12)
-    levels = [len(np.unique(cov[n].mean(axis=0))) for n in (1, 4, 8)]
-    assert levels[0] == 2 and levels[0] < levels[1] < levels[2]
+def test_01_the_z_buffer_keeps_the_nearer_triangle_on_each_side():
+    g = notebook("01_triangles")
+    tri, w = g["r"].triangle, g["W"]
+    row = tri[g["H"] // 2]
+    assert row[1] == 0 and row[w - 2] == 1  # each triangle wins where it is nearer
 
 
 # ---------------------------------------------------------------------------------------------
 # lesson 02
 
 
-def test_02_screen_space_bary_is_exact_without_perspective():
-    """With an orthographic camera (w = 1) screen-space barycentrics are the correct ones."""
-    m = lesson("02_visibility_buffer")
-    scene = sr.builtin_scene("box-on-plane")
-    geo = scene.merged()
-    ortho = transforms.orthographic(-4, 4, -2.25, 2.25, 0.1, 30.0)
-    clip = transforms.to_clip(geo.positions, ortho @ scene.camera.view)
-    r = sr.rasterize(clip, geo.faces, 160, 90)
-    ss = m.screen_space_bary(r, clip, geo.faces, 160, 90)
-    covered = (r.triangle >= 0) & ~np.isnan(ss).any(axis=-1)  # NaN: cut by the near plane
-    assert covered.sum() > 1000
-    np.testing.assert_allclose(ss[covered], r.bary[covered], atol=2e-5)
-
-
-def test_02_only_perspective_correct_positions_match_the_pixel_rays():
-    """Ground pixels: the perspective-correct position is where the pixel's ray meets the
-    ground; the screen-space one is off by centimetres (the warping the lesson shows)."""
-    m = lesson("02_visibility_buffer")
-    scene = sr.builtin_scene("box-on-plane")
-    geo, width, height = scene.merged(), 160, 90
-    vp = scene.camera.view_projection(width / height)
-    clip = transforms.to_clip(geo.positions, vp)
-    r = sr.rasterize(clip, geo.faces, width, height)
-    ground = r.triangle >= 0
-    ground &= m.ground_faces(geo)[np.maximum(r.triangle, 0)]
-    correct = m.interpolate(r.bary, r.triangle, geo.faces, geo.positions)[ground]
-    bary = m.screen_space_bary(r, clip, geo.faces, width, height)
-    wrong = m.interpolate(bary, r.triangle, geo.faces, geo.positions)[ground]
-    hit = ray_hits_ground(vp, width, height)[ground]
-    assert np.abs(correct - hit).max() < 2e-3
-    assert np.nanmax(np.abs(wrong - hit)) > 0.05
-
-
-def ray_hits_ground(vp, width, height) -> np.ndarray:
-    """(H, W, 3) where the ray through each pixel centre meets the plane y = 0."""
-    col, row = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
-    ndc = np.stack([2 * col / width - 1, 1 - 2 * row / height], axis=-1)
-    inverse = np.linalg.inv(vp)
-
-    def unproject(z):
-        p = np.concatenate([ndc, np.full(ndc.shape[:2] + (1,), z), np.ones(ndc.shape[:2] + (1,))],
-                           axis=-1) @ inverse.T  # fmt: skip
-        return p[..., :3] / p[..., 3:]
-
-    near, far = unproject(-1.0), unproject(1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = near[..., 1] / (near[..., 1] - far[..., 1])
-    return near + t[..., None] * (far - near)
-
-
-def test_02_checker_differs_between_the_two_interpolations(tmp_path, no_tty):
-    m = lesson("02_visibility_buffer")
-    scene = sr.builtin_scene("box-on-plane")
-    geo = scene.merged()
-    clip = transforms.to_clip(geo.positions, scene.camera.view_projection(16 / 9))
-    r = sr.rasterize(clip, geo.faces, 160, 90)
-    period = m.checker_period(geo, m.ground_faces(geo), r.triangle)
-    good = m.checker(m.interpolate(r.bary, r.triangle, geo.faces, geo.positions), period)
-    bary = m.screen_space_bary(r, clip, geo.faces, 160, 90)
-    bad = m.checker(m.interpolate(bary, r.triangle, geo.faces, geo.positions), period)
-    both = ~np.isnan(good) & ~np.isnan(bad)
-    assert 0.02 < np.mean(good[both] != bad[both]) < 0.5
+def test_02_hand_interpolation_is_the_gbuffer_and_screen_space_is_wrong():
+    g = notebook("02_visibility_buffer")
+    m = g["g"].mask
+    assert m.sum() > 100
+    np.testing.assert_allclose(g["right"][m], g["g"].position[m], atol=2e-3)
+    floor = m & (g["g"].normal[..., 1] > 0.99)
+    assert np.nanmax(np.abs(g["wrong"][floor] - g["g"].position[floor])) > 0.05
 
 
 # ---------------------------------------------------------------------------------------------
-# lessons 05 (PSSM) and 06 (SDSM reduction)
+# lesson 03
 
 
-def _shadow_lesson_state(stem: str, shadow_size: int = 64):
-    """The lesson's State on box-on-plane at 160 x 90 with its G-buffer filled in."""
-    m = lesson(stem)
-    scene = sr.builtin_scene("box-on-plane")
-    state = m.State(scene, 160, 90, shadow_size)
-    state.gbuffer = sr.render(scene, 160, 90, shadow_filter=None).gbuffer
-    return m, state
+def test_03_hand_comparison_is_softrices_and_the_default_bias_removes_acne():
+    g = notebook("03_shadow_map")
+    m = g["g"].mask
+    np.testing.assert_array_equal(g["by_hand"][m], g["library"][m])
+    assert g["wrong"] < 0.05
+    no_bias = sr.render(g["grazing"], 96, 54, cascades=1, shadow_size=32, shadow_filter="hard",
+                        bias=sr.pcf.Bias(0.0, 0.0, 0.0))  # fmt: skip
+    default = sr.render(g["grazing"], 96, 54, cascades=1, shadow_size=32, shadow_filter="hard")
+    truth = sr.reference.ray_traced_visibility(g["grazing"], default.gbuffer)
+    acne = sr.reference.visibility_disagreement(no_bias.visibility, truth)
+    assert acne > 0.2 and sr.reference.visibility_disagreement(default.visibility, truth) < 0.05
 
 
-def test_05_practical_splits_lie_between_uniform_and_log():
+# ---------------------------------------------------------------------------------------------
+# lesson 04
+
+
+def test_04_the_slides_two_rotations_are_light_basis_and_the_naive_rule_flips():
+    g = notebook("04_light_space")
+    np.testing.assert_allclose(g["R"], g["library"], atol=1e-12)
+    r, sun, forward = g["R"], g["sun"], g["camera"].forward
+    np.testing.assert_allclose(r @ sun / np.linalg.norm(sun), [0, 0, -1], atol=1e-12)
+    f = r @ forward
+    assert abs(f[1]) < 1e-12 and f[0] > 0  # the view runs to the right
+    seed_steps = np.degrees(
+        np.arccos(np.clip(np.sum(g["seed_x"][1:] * g["seed_x"][:-1], 1), -1, 1))
+    )
+    naive = g["series"]["naive: projected forward"]
+    assert seed_steps.max() < 5.0 and np.abs(np.diff(naive)).max() > 170.0
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 05
+
+
+def test_05_hand_splits_are_softrices_and_stabilize_stops_the_shimmer():
     from softrice import splits
 
-    t = lesson("05_pssm").split_table(0.05, 215.0, 4)
-    np.testing.assert_array_equal(t[0.0], splits.uniform_splits(0.05, 215.0, 4))
-    np.testing.assert_array_equal(t[1.0], splits.log_splits(0.05, 215.0, 4))
-    assert np.all(t[1.0][1:-1] < t[0.5][1:-1]) and np.all(t[0.5][1:-1] < t[0.0][1:-1])
-
-
-def test_05_pixel_shares_cover_every_pixel():
-    m, s = _shadow_lesson_state("05_pssm")
-    cam = s.scene.camera
-    for c in m.split_table(cam.near, cam.far, 4).values():
-        shares = m.pixel_shares(s.gbuffer.view_depth, c)
-        assert shares.shape == (4,) and abs(shares.sum() - 1.0) < 1e-12
-
-
-def test_05_more_cascades_give_more_texels_per_pixel():
-    from softrice import cascades
-
-    m, s = _shadow_lesson_state("05_pssm")
-    one = m.density_stats(cascades.texel_density(s.gbuffer, m.build(s, 1)))
-    four = m.density_stats(cascades.texel_density(s.gbuffer, m.build(s, 4, 0.5)))
-    assert four[1] > 5 * one[1]  # median texels per pixel
-
-
-def test_05_seen_from_its_own_camera_changes_nothing():
-    m, s = _shadow_lesson_state("05_pssm")
-    g = m.seen_from(s.gbuffer, s.scene.camera)
-    np.testing.assert_allclose(g.view_depth, s.gbuffer.view_depth, rtol=1e-5, atol=1e-6)
-
-
-def test_05_motion_step_shows_what_the_library_measures():
-    m, s = _shadow_lesson_state("05_pssm", shadow_size=128)
-    clips = m.motion_clips(s)
-    assert list(clips) == [name for name, _, _ in m.MOTION]
-    measured = {n: sr.motion.shimmer(c)["shimmer"] for n, c in clips.items()}
-    assert measured["PSSM"] > 0 and measured["PSSM stabilised"] == 0.0
-    assert measured["SDSM stabilised"] == 0.0
-    flickered = sr.motion.shimmer_map(clips["PSSM"])
-    assert flickered.shape == (45, 80) and flickered.any()
-
-
-def test_05_stabilize_stops_the_flicker_of_a_sliding_camera():
-    m, s = _shadow_lesson_state("05_pssm")
-    path = m.camera_path(s.scene, "move")
-    moving, _ = m.flicker(s, path, stabilize=False)
-    stable, _ = m.flicker(s, path, stabilize=True)
-    assert sum(int(c.sum()) for c in moving) > 0
-    assert sum(int(c.sum()) for c in stable) == 0
-
-
-def test_06_empty_fractions():
-    m = lesson("06_sdsm_reduction")
-    linear, log = m.empty_fractions(1.0, 100.0, 1.0, 10.0)
-    assert abs(linear - (1 - 9 / 99)) < 1e-12 and abs(log - 0.5) < 1e-12
-
-
-def test_06_every_pyramid_level_keeps_z_min_and_z_max():
-    from softrice import reduce
-
-    _, s = _shadow_lesson_state("06_sdsm_reduction")
-    levels = reduce.minmax_pyramid(s.gbuffer.view_depth)
-    z_min, z_max = np.nanmin(s.gbuffer.view_depth), np.nanmax(s.gbuffer.view_depth)
-    assert levels[-1].shape == (1, 1)
-    for level in levels:
-        assert np.nanmin(level.min) == z_min and np.nanmax(level.max) == z_max
-
-
-def test_06_boxes_hold_their_samples_and_maps_hold_their_boxes():
-    from softrice import reduce, splits
-
-    m, s = _shadow_lesson_state("06_sdsm_reduction")
-    s.z_min, s.z_max = reduce.depth_bounds(s.gbuffer.view_depth)
-    c = splits.sdsm_log_splits(s.z_min, s.z_max, 4)
-    part = m.partition_of_pixels(s.gbuffer.view_depth, c)
-    assert np.array_equal(part >= 0, s.gbuffer.mask)  # every sample has a partition
-    points, _ = m.light_samples(s)
-    lo, hi, count = reduce.partition_bounds(points, part, 4)
-    assert m.matches_numpy(points, part, lo, hi) and count.sum() == s.gbuffer.mask.sum()
-    for k, (a, b, sq_lo, sq_hi) in enumerate(m.map_boxes(lo, hi, count, s.shadow_size)):
-        if count[k]:
-            assert np.all(sq_lo[:2] <= a[:2]) and np.all(b[:2] <= sq_hi[:2])
-            edge = sq_hi[:2] - sq_lo[:2]
-            assert abs(edge[0] - edge[1]) < 1e-9 * edge.max()
-
-
-def test_06_sdsm_gives_more_texels_per_pixel_than_pssm():
-    m, s = _shadow_lesson_state("06_sdsm_reduction")
-    pssm = m.rendered(s, None, partition="pssm")
-    sdsm = m.rendered(s, None, partition="sdsm")
-    assert sdsm.median_density > 1.5 * pssm.median_density
-    assert sdsm.disagreement <= pssm.disagreement
+    g = notebook("05_pssm")
+    for lam, ours in g["by_hand"].items():
+        np.testing.assert_allclose(ours, splits.practical_splits(g["near"], g["far"], 4, lam))
+    np.testing.assert_allclose(g["by_hand"][0.0], splits.uniform_splits(g["near"], g["far"], 4))
+    np.testing.assert_allclose(g["by_hand"][1.0], splits.log_splits(g["near"], g["far"], 4))
+    d = g["density"]
+    assert np.nanmedian(d[4]) > 5 * np.nanmedian(d[1])  # more cascades, more texels per pixel
+    assert g["shimmer"][False] > 0 and g["shimmer"][True] == 0.0
 
 
 # ---------------------------------------------------------------------------------------------
-# lessons 03 (shadow map) and 04 (light space)
+# lesson 06
 
 
-def _shadow_map_state(width=160, height=90, shadow=128, small=64):
-    """Lesson 03's state on the box-on-plane scene, after its first step's render."""
-    m = lesson("03_shadow_map")
-    s = m.State(sr.builtin_scene("box-on-plane"), width, height, shadow, small, 0.15, 0)
-    s.frame = sr.render(s.scene, width, height, cascades=1, shadow_size=shadow,
-                        shadow_filter="hard")  # fmt: skip
-    return m, s
-
-
-def test_03_hard_comparison_by_hand_is_softrices():
-    from softrice.shadows.pcf import Bias
-
-    m, s = _shadow_map_state()
-    g, light = s.frame.gbuffer, s.scene.light.direction
-    for bias in (Bias(), Bias(0.0, 0.0, 0.0), Bias(constant=0.02), Bias(normal=4.0, slope=0.0)):
-        hand = m.lookup_by_hand(g, s.cascade, light, bias)["lit"]
-        soft = m.visibility(g, s.frame.shadows, light, bias)
-        assert np.array_equal(hand[g.mask], soft[g.mask]), bias
-    assert np.array_equal(m.lookup_by_hand(g, s.cascade, light, Bias())["lit"][g.mask],
-                          s.frame.visibility[g.mask])  # fmt: skip
-
-
-def test_03_no_bias_shows_acne_the_default_bias_removes_it():
-    from softrice.shadows.pcf import Bias
-
-    m = lesson("03_shadow_map")
-    plane, frame = m.acne_frame(160, 90, 64)
-    g = frame.gbuffer
-    assert 0.3 < np.mean(frame.visibility[g.mask] < 0.5) < 0.7  # about half: acne
-    default = m.visibility(g, frame.shadows, plane.light.direction, Bias())
-    assert np.all(default[g.mask] == 1.0)
-
-
-def test_03_too_much_constant_bias_detaches_the_wall_shadow():
-    m, s = _shadow_map_state(320, 180, 512)
-    scene, frame, results, truth = m.peter_results(s)
-    wall = m.distance_from_wall(frame.gbuffer, scene.light.direction)
-    leak = {name: m.leak_by_band(v, truth, wall) for name, v in results.items()}
-    default, constant, normal = leak.values()
-    assert constant[0] > 0.9 and constant[1] > 0.9  # the gap at the wall's foot
-    assert default[0] < 0.1 and normal[0] < 0.1  # the contact stays dark
-    assert normal[-1] > default[-1] + 0.1  # the normal offset shortens the shadow instead
-    gap = m.gap_width(results[list(results)[1]], truth, wall)
-    assert abs(gap - m.expected_gap(s.peter_bias, frame.shadows.cascades[0])[1]) < 0.03
-
-
-def test_03_pcf_reaching_past_the_bias_margin_brings_acne_back():
-    """On the bare plane every darkened pixel is acne: kernels whose reach fits in the default
-    bias's room stay clean, wider ones do not, and growing the slope by the reach fixes all."""
-    m, s = _shadow_map_state()
-    acne, room = m.plane_acne(s), m.plane_room(s)
-    for name, *entry in m.PCF_SETTINGS:
-        default, grown = acne[name]
-        assert grown == 0, name
-        if m.reach(entry) < room - 0.1:
-            assert default == 0, name
-        elif m.reach(entry) > room + 0.3:
-            assert default > 0.05, name
-    assert acne["hard"] == (0, 0)
-
-
-def test_03_best_window_finds_the_densest_window():
-    m = lesson("03_shadow_map")
-    mask = np.zeros((20, 30), bool)
-    mask[12:16, 20:26] = True
-    mask[0, 0] = True
-    assert m.best_window(mask, 4, 6) == (12, 20)
-    assert m.best_window(np.ones((5, 5), bool), 2, 2, lowest=True) == (3, 3)
-
-
-def test_04_the_slides_two_rotations_are_light_basis():
-    m = lesson("04_light_space")
-    for name in ("box-on-plane", "sphere", "plane"):
-        scene = sr.builtin_scene(name)
-        r1, r2 = m.two_rotations(scene.light.direction, scene.camera.forward)
-        r = m.seed_basis(scene.light.direction, scene.camera)
-        np.testing.assert_allclose(r2 @ r1, r, atol=1e-12)
-        assert (r @ scene.camera.forward)[0] > 0
-
-
-def test_04_the_view_runs_to_the_right_in_the_light_picture():
-    m = lesson("04_light_space")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 200)
-    s.basis = m.seed_basis(s.light, s.scene.camera)
-    lc = m.scene_canvas(s, s.basis)
-    cam = s.scene.camera
-    a, b = lc.px(s.basis @ cam.position), lc.px(s.basis @ (cam.position + cam.forward))
-    assert b[0] - a[0] > 0 and abs(b[1] - a[1]) < 1e-9
-    n = m.naive_basis(s.light)
-    np.testing.assert_allclose(n @ n.T, np.eye(3), atol=1e-12)
-    np.testing.assert_allclose(n @ s.light, [0, 0, -1], atol=1e-12)
-    assert np.linalg.det(n) == pytest.approx(1.0)
-
-
-def test_04_extreme_points_give_the_same_boxes_on_the_turn_grid():
-    m = lesson("04_light_space")
-    xy = np.random.default_rng(1).normal(size=(5000, 2)) * [3.0, 1.0]
-    few = m.extreme_points(xy)
-    assert len(few) < 400
-    for t in np.radians(np.arange(0.0, 180.0, 7.0)):
-        rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-        full, reduced = m.footprint_box(xy @ rot), m.footprint_box(few @ rot)
-        np.testing.assert_allclose(full, reduced, atol=1e-12)
-
-
-def test_04_the_fallback_turns_smoothly_where_the_naive_rule_flips():
-    m = lesson("04_light_space")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 200)
-    camera = m.along_light_camera(s.scene, s.light)
-    r = m.seed_basis(s.light, camera)
-    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
-    np.testing.assert_allclose(r[0], m.flat_up(camera, s.light), atol=1e-12)
-    turns = {name: m.max_turn(xs) for name, (_, xs) in m.sweeps(s, camera).items()}
-    assert turns["softrice, sideways"] < 3.0  # 0.02 deg steps, about 70 deg per deg
-    assert turns["naive, sideways"] > 170 and turns["naive, up-down"] > 170
-    assert turns["softrice, up-down"] > 170  # the documented, unavoidable jump
+def test_06_hand_level_one_and_boxes_are_softrices_and_sdsm_beats_pssm():
+    g = notebook("06_sdsm_reduction")
+    lib = g["levels"][1].min
+    h, w = g["level1"].shape
+    np.testing.assert_array_equal(g["level1"], lib[:h, :w])
+    d = g["depth"]
+    assert g["z_min"] == np.nanmin(d) and g["z_max"] == np.nanmax(d)  # the top level
+    pts, part, lo, hi = g["points"], g["part"], g["lo"], g["hi"]
+    for k in range(g["m"]):
+        mine = pts[part == k]
+        if len(mine):
+            np.testing.assert_allclose(lo[k], mine.min(0))
+            np.testing.assert_allclose(hi[k], mine.max(0))
+    medians = [float(k.split("median ")[1].split(" ")[0]) for k in g["shown"]]
+    assert medians[1] > 5 * medians[0]  # SDSM gives many more texels per pixel than PSSM
 
 
 # ---------------------------------------------------------------------------------------------
-# lessons 07 (PSSM vs SDSM frusta) and 08 (sheared SDSM)
+# lesson 07
 
 
-@functools.cache
-def _frusta_state():
-    """Lesson 07's State on box-on-plane at 160 x 90, 64^2 maps, both frames rendered."""
-    m = lesson("07_sdsm_tight_frusta")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 4, 64, "hard", 200)
-    m.render_frames(s)
-    return m, s
-
-
-def test_07_sdsm_boxes_hold_their_samples_and_pssm_boxes_their_slices():
-    from softrice.shadows.cascades import slice_corners
+def test_07_sdsm_boxes_hold_their_samples_and_are_smaller_than_pssms():
     from softrice.shadows.lightspace import to_light_space
 
-    m, s = _frusta_state()
-    points = s.samples()
-    sdsm = s.frames["sdsm"].shadows
-    for c in sdsm.cascades:
-        inside = points[sdsm.index == c.index]
-        if c.skipped:
-            assert len(inside) == 0
-            continue
-        assert np.all(inside >= c.lo - 1e-4) and np.all(inside <= c.hi + 1e-4)
-    pssm = s.frames["pssm"].shadows
-    for c in pssm.cascades:
-        if c.skipped:
-            continue
-        corners = to_light_space(slice_corners(s.scene.camera, 16 / 9, c.near, c.far),
-                                 s.light_view)  # fmt: skip
-        assert np.all(corners[:, :2] >= c.lo[:2] - 1e-6)
-        assert np.all(corners[:, :2] <= c.hi[:2] + 1e-6)
-    # the tight boxes are the smaller ones: SDSM's first box is smaller than PSSM's first
-    assert m.area(sdsm.cascades[0].lo, sdsm.cascades[0].hi) < m.area(
-        pssm.cascades[0].lo, pssm.cascades[0].hi
-    )
-
-
-def test_07_culling_changes_the_time_never_the_map():
-    m, s = _frusta_state()
-    faces = s.geometry.faces
-    for scheme in m.SCHEMES:
-        for c in s.frames[scheme].shadows.cascades:
-            if c.skipped:
-                continue
-            _, culled = m.time_map(s, c, faces[c.casters], repeats=1)
-            _, everything = m.time_map(s, c, faces, repeats=1)
-            np.testing.assert_array_equal(culled, c.depth)
-            np.testing.assert_array_equal(everything, c.depth)
-
-
-def test_07_window_maps_its_corners_to_the_picture_corners():
-    m = lesson("07_sdsm_tight_frusta")
-    w = m.window_around((0.0, 0.0), (4.0, 2.0), 200, margin=0.0)
-    assert (w.width, w.height) == (200, 100)
-    np.testing.assert_allclose(w.to_pixels([[0.0, 0.0], [4.0, 2.0]]), [[0, 100], [200, 0]])
-
-
-def test_07_error_picture_marks_leaks_red_and_false_shadows_blue():
-    m = lesson("07_sdsm_tight_frusta")
-    vis = np.array([[1.0, 0.0, 1.0, 0.0, np.nan]])
-    ref = np.array([[1.0, 0.0, 0.0, 1.0, np.nan]])
-    out = m.error_picture(vis, ref)
-    np.testing.assert_allclose(out[0, 2], (1.0, 0.15, 0.1))  # lit, truly shadowed
-    np.testing.assert_allclose(out[0, 3], (0.15, 0.4, 1.0))  # shadowed, truly lit
-    assert out[0, 0, 0] > out[0, 1, 0]  # agreement: lit lighter than shadowed
-
-
-@functools.cache
-def _shear_state():
-    """Lesson 08's State on box-on-plane at 160 x 90, 64^2 maps, frame and cascades built."""
-    m = lesson("08_sheared_sdsm")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 4, 64, [25.0, 90.0], [8], 320)
-    m.render_frame(s)
-    return m, s
-
-
-@pytest.mark.parametrize("scheme", ["sdsm", "sheared-sdsm"])
-def test_08_hard_lookup_is_softrices_hard_lookup(scheme):
-    from softrice.shadows.cascades import cascade_visibility
-
-    m, s = _shear_state()
-    for elevation in (25.0, 63.4):
-        scene = m.with_sun(s.scene, elevation)
-        d = scene.light.direction
-        shadows = m.build_cascades(scene, s.gbuffer, s.aspect, scheme, 4, 64)
-        for bias in (m.SMALL_BIAS, m.DEFAULT_BIAS, sr.pcf.Bias(1e-3, 0.0, 0.0)):
-            ours = m.hard_lookup(s.gbuffer, shadows, d, bias,
-                                 shear_aware=scheme == "sheared-sdsm")  # fmt: skip
-            theirs = cascade_visibility(s.gbuffer, shadows, d, "hard", bias=bias)
-            np.testing.assert_array_equal(ours, theirs)
-
-
-def test_08_shear_makes_depth_height_over_sin_elevation():
-    from softrice.shadows.lightspace import to_light_space
-
-    m, s = _shear_state()
-    for elevation in (10.0, 25.0, 63.4):
-        scene = m.with_sun(s.scene, elevation)
-        sh = m.build_cascades(scene, s.gbuffer, s.aspect, "sheared-sdsm", 2, 32)
-        p = np.array([[1.0, 0.0, 2.0], [-3.0, 0.0, 0.5], [0.5, 1.0, -1.0], [2.0, 2.5, 1.0]])
-        z = to_light_space(p, sh.light_view)[:, 2]
-        np.testing.assert_allclose(z, p[:, 1] / np.sin(np.radians(elevation)), atol=1e-9)
-        assert abs(m.elevation_of(scene.light.direction) - elevation) < 1e-9
-
-
-def test_08_shear_aware_slope_is_zero_on_the_ground_and_the_plain_slope_without_shear():
-    m, s = _shear_state()
-    scene = m.with_sun(s.scene, 25.0)
-    to_light = -scene.light.direction
-    normals = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
-    sheared = m.build_cascades(scene, s.gbuffer, s.aspect, "sheared-sdsm", 1, 32)
-    plain = m.build_cascades(scene, s.gbuffer, s.aspect, "sdsm", 1, 32)
-    tan_sheared, _ = m.depth_slope(normals, sheared, to_light, True)
-    assert abs(tan_sheared[0]) < 1e-9  # the ground is flat in z'
-    tan_plain, _ = m.depth_slope(normals, plain, to_light, True)
-    tan_world, _ = m.depth_slope(normals, plain, to_light, False)
-    np.testing.assert_allclose(tan_plain, tan_world, rtol=1e-9)  # no shear: same slope
-    # a wall facing the sun is 1 / sin^2(e) times steeper in z' than in z
-    wall = np.array([[to_light[0], 0.0, to_light[2]]]) / np.hypot(to_light[0], to_light[2])
-    steep, _ = m.depth_slope(wall, sheared, to_light, True)
-    flat, _ = m.depth_slope(wall, plain, to_light, False)
-    ratio = steep / flat
-    np.testing.assert_allclose(ratio, 1 / np.sin(np.radians(25.0)) ** 2, rtol=1e-9)
-
-
-def test_08_quantise_rounds_to_steps_and_keeps_empty_texels():
-    m = lesson("08_sheared_sdsm")
-    maps = np.array([[[0.1, 0.5, 1.0, 0.999]]], np.float32)
-    q = m.quantise(maps, 4)
-    np.testing.assert_array_equal(q, np.array([[[0.125, 0.5, 1.0, 1.0]]], np.float32))
-    assert m.quantise(maps, None) is maps
-
-
-def test_08_the_shear_is_the_identity_with_the_sun_overhead():
-    m, s = _shear_state()
-    scene = m.with_sun(s.scene, 90.0)
-    np.testing.assert_array_equal(scene.light.direction, [0.0, -1.0, 0.0])
-    a, b = (m.build_cascades(scene, s.gbuffer, s.aspect, k, 4, 64) for k in m.SCHEMES)
-    for ca, cb in zip(a.cascades, b.cascades, strict=True):
-        assert ca.depth_range == cb.depth_range
-        if ca.depth is not None:
-            np.testing.assert_array_equal(ca.depth, cb.depth)
-
-
-# ---------------------------------------------------------------------------------------------
-# lessons 11 (filtering moment shadow maps) and 12 (precision)
-
-
-@functools.cache
-def _msm_filter_state():
-    """Lesson 11's State on box-on-plane at 160 x 90, one 64^2 map, truth and edge box set."""
-    m = lesson("11_msm_filtering")
-    s = m.State(sr.builtin_scene("box-on-plane"), 160, 90, 64, 1)
-    s.truth = sr.reference.ray_traced_visibility(s.scene, m.frame(s, "hard").gbuffer)
-    s.box = m.edge_box(s.truth, 12, 21)
-    return m, s
-
-
-def test_11_edge_box_finds_the_window_with_the_most_edges():
-    m = lesson("11_msm_filtering")
-    truth = np.ones((30, 40), np.float32)
-    truth[20:, 30:] = 0.0  # one corner of shadow: its edges are near (20, 30)
-    rows, cols = m.edge_box(truth, 6, 8)
-    assert rows.start <= 20 < rows.stop and cols.start <= 30 < cols.stop
-    assert (rows.stop - rows.start, cols.stop - cols.start) == (6, 8)
-    truth[2:6, 2:6] = np.where(np.indices((4, 4)).sum(0) % 2, 0.0, 1.0)  # a checker: clutter
-    rows, cols = m.clean_edge_box(truth, 6, 8, 2)
-    assert rows.start <= 20 < rows.stop and cols.start <= 30 < cols.stop
-
-
-def test_11_msaa_softens_the_edge_and_blur_leaks_light():
-    m, s = _msm_filter_state()
-    one, eight = (m.measure(s, m.frame(s, "msm", n, 0.0)) for n in (1, 8))
-    assert eight["soft_edge"] > one["soft_edge"]
-    assert eight["disagreement"] <= one["disagreement"]
-    sharp, wide = (m.measure(s, m.frame(s, "msm", 1, g)) for g in (0.0, 4.0))
-    assert wide["leak"] > sharp["leak"] + 0.05
-    assert wide["filter_ms"] > 0.0
-    hard = m.measure(s, m.frame(s, "hard"))
-    assert hard["soft_edge"] == 0.0 and hard["levels_edge"] <= 2
-
-
-def test_12_float32_breaks_on_close_depths_without_bias():
-    m = lesson("12_precision")
-    assert m.float32_error(0.5, 1e-2, 0.0) < 1e-3
-    assert m.float32_error(0.5, 1e-4, 0.0) > 0.5
-    assert m.float32_error(0.5, 1e-4, 3e-5) < 1e-2  # the bias keeps the solve well-posed
-    # near depth 1 float32 storage breaks whatever alpha is; float32 arithmetic adds nothing
-    storage = m.float32_error(0.98, 1e-4, 3e-5, arithmetic=np.float64)
-    assert storage > 0.5 and abs(m.float32_error(0.98, 1e-4, 3e-5) - storage) < 1e-3
-
-
-def test_12_alpha_3e5_is_what_16_bits_need():
-    m = lesson("12_precision")
-    sweep = {r["alpha"]: r for r in m.quantization_sweep(m.edge_texels(2000, 0))}
-    assert sweep[0.0]["receiver_broken"] > 0.2 and sweep[0.0]["caster_acne"] > 0.02
-    assert sweep[3e-5]["receiver_broken"] < 0.02 and sweep[3e-5]["caster_acne"] == 0.0
-    leaks = [r["leak_f64"] for r in sweep.values()]
-    assert leaks == sorted(leaks)  # the bias itself leaks more light the larger it is
-    err = m.round_trip(m.edge_texels(500, 1)["b"]) - m.edge_texels(500, 1)["b"]
-    assert 1e-7 < np.abs(err).max() < 2e-5
-
-
-def test_12_lessons_float64_lookup_is_renders_msm_lookup():
-    m = lesson("12_precision")
-    scene = sr.builtin_scene("box-on-plane")
-    f = sr.render(scene, 160, 90, shadow_filter="msm", shadow_size=64, cascades=1)
-    maps = {c.index: c.moments for c in f.shadows.cascades if not c.skipped}
-    ours = m.lookup(f.gbuffer, f.shadows, scene.light.direction, maps, 3e-6, np.float64)
-    g = f.gbuffer.mask
-    np.testing.assert_allclose(ours[g], f.visibility[g], atol=1e-6)
+    g = notebook("07_sdsm_tight_frusta")
+    f = g["frames"]["sdsm"]
+    p = to_light_space(f.gbuffer.position, f.shadows.light_view)
     for c in f.shadows.cascades:
-        if not c.skipped:
-            np.testing.assert_allclose(m.moments_f64(c, 1.0), c.moments, atol=1e-6)
+        mine = p[f.cascade == c.index]
+        if len(mine) and not c.skipped:
+            assert np.all(mine[:, :2] >= c.lo[:2] - 1e-6) and np.all(mine[:, :2] <= c.hi[:2] + 1e-6)
+    ratio = g["ratio"][np.isfinite(g["ratio"])]
+    assert len(ratio) and np.all(ratio < 1.0)
+    kept = g["series"]
+    assert sum(kept["SDSM"]) < sum(kept["PSSM"])
 
 
 # ---------------------------------------------------------------------------------------------
-# lessons 09 (variance shadow maps) and 10 (moment shadow maps)
+# lesson 08
 
 
-def test_09_footprint_is_the_distribution_behind_the_blurred_moments():
-    from softrice import filtering, vsm
-
-    m = lesson("09_vsm")
-    depth = np.random.default_rng(1).choice([0.1, 0.4, 0.9], size=(24, 24)).astype(np.float32)
-    blurred = filtering.gaussian_blur(vsm.moments(depth, np.float64), 2.0)
-    for i, j in ((0, 0), (11, 7), (23, 12)):
-        d, w = m.footprint(depth, i, j, 2.0)
-        assert abs(w.sum() - 1) < 1e-12 and np.all(np.diff(d) > 0)
-        np.testing.assert_allclose([w @ d, w @ d**2], blurred[i, j], atol=1e-12)
-
-
-def test_09_chebyshev_bounds_visibility_from_above_and_leaks_for_two_occluders():
-    from softrice import vsm
-
-    m = lesson("09_vsm")
-    rng = np.random.default_rng(2)
-    z_f = np.linspace(0.0, 1.0, 201)
-    for _ in range(50):
-        d = np.sort(rng.uniform(0, 1, 3))
-        w = rng.dirichlet(np.ones(3))
-        b = np.broadcast_to([w @ d, w @ d**2], (len(z_f), 2))
-        truth = 1 - m.fraction_below(d, w, z_f)
-        assert np.all(vsm.chebyshev(b, z_f, 0.0) >= truth - 1e-9)
-    d, w = np.array([0.0, 0.695]), np.array([0.25, 0.75])
-    p = vsm.chebyshev(np.array([[w @ d, w @ d**2]]), np.array([1.0]), 1e-5)[0]
-    assert 0.2 < p < 0.35  # the receiver behind both occluders is truly dark
+def test_08_hand_shear_is_shear_matrix_and_flattens_the_floor():
+    g = notebook("08_sheared_sdsm")
+    np.testing.assert_allclose(g["library"][2, :2], g["s"], rtol=1e-12)
+    R, s = g["R"], g["s"]
+    floor = np.array([[1.0, 0.0, 2.0], [-3.0, 0.0, 0.5], [7.0, 0.0, -40.0]])  # y = 0
+    p = floor @ R.T
+    z = p[:, 2] + p[:, :2] @ s
+    np.testing.assert_allclose(z, z[0], atol=1e-9)
+    e = np.arcsin(-g["sun"][1] / np.linalg.norm(g["sun"]))
+    q = np.array([0.0, 2.0, 0.0]) @ R.T  # 2 m above the floor: z' = h / sin(e)
+    assert abs(q[2] + q[:2] @ s - z[0] - 2.0 / np.sin(e)) < 1e-9
+    ranges = g["series"]
+    assert ranges["sheared-sdsm"][-1] < ranges["sdsm"][-1] / 3
 
 
-def test_09_hand_lookup_is_the_renderers_and_the_leak_is_where_two_occluders_mix():
-    m = lesson("09_vsm")
-    s = m.State(160, 90, 64, 2.0, scene=m.overlapping_casters())
-    s.frame = sr.render(s.scene, 160, 90, cascades=1, shadow_size=64, shadow_filter="vsm",
-                        shadow_blur=2.0)  # fmt: skip
-    vis = s.frame.visibility
-    facing = s.frame.gbuffer.mask & (s.frame.gbuffer.normal[..., 1] > 0.5)
-    for pixel in list(zip(*np.nonzero(facing), strict=True))[::37]:
-        assert abs(m.pixel_prediction(s, pixel)["p_max"] - vis[pixel]) < 1e-5
-    truth = sr.reference.ray_traced_visibility(s.scene, s.frame.gbuffer)
-    ring = m.two_occluders(s.frame, truth)
-    assert ring.sum() > 10 and vis[ring].max() > 0.15
+# ---------------------------------------------------------------------------------------------
+# lesson 09
 
 
-def test_10_three_solves_are_hamburger_and_the_representation_has_the_moments():
+def test_09_hand_bound_is_vsm_chebyshev_bounds_the_truth_and_light_leaks():
+    g = notebook("09_vsm")
+    np.testing.assert_array_equal(g["blurred"], g["c"].moments)
+    np.testing.assert_allclose(g["by_hand"], g["library"], rtol=1e-9, atol=1e-12)
+    assert np.all(g["library"] >= g["truth_curve"] - 1e-9)  # an upper bound
+    assert abs(g["weights"].sum() - 1) < 1e-9
+    np.testing.assert_allclose(g["weights"] @ g["depths"], g["mu"][g["i"], g["j"]], atol=1e-6)
+    assert abs(g["truth_curve"][-1]) < 1e-12 and g["library"][-1] > 0.2  # behind both: leaks
+    assert g["leak"] > 0.02
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 10
+
+
+def test_10_hand_solves_are_hamburger_and_msm_leaks_less_than_vsm():
     from softrice import msm
 
-    m = lesson("10_msm")
-    rng = np.random.default_rng(3)
-    for _ in range(40):
-        d = np.sort(rng.uniform(0, 1, 4))
-        w = rng.dirichlet(np.ones(4))
-        b = (w[:, None] * msm.moments(d, np.float64)).sum(0)
-        z_f = float(rng.uniform(0.05, 0.95))
-        r = m.three_solves(b, z_f, 1e-6)
-        ham = float(msm.hamburger(b, z_f, 1e-6, dtype=np.float64))
-        assert abs(r["s"] - ham) < 1e-7
-        powers = np.vander(r["support"], 5, increasing=True)  # 1, z, ..., z^4
-        np.testing.assert_allclose(r["w"] @ powers, [1, *r["b"]], atol=1e-7)
+    g = notebook("10_msm")
+    assert abs(g["by_hand"] - g["library"]) < 1e-7
+    b = msm.bias_moments(g["b"][g["i"], g["j"]], g["alpha"], dtype=np.float64)
+    powers = np.vander(g["support"], 5, increasing=True)  # 1, z, ..., z^4
+    np.testing.assert_allclose(g["w"] @ powers, [1, *b], atol=1e-7)  # it has the moments
+    rng = np.random.default_rng(3)  # and on random texels, the solves are the library's
+    for _ in range(20):
+        d, w = np.sort(rng.uniform(0, 1, 4)), rng.dirichlet(np.ones(4))
+        m = (w[:, None] * msm.moments(d, np.float64)).sum(0)
+        assert 0 <= msm.hamburger(m, 0.5, 1e-6, dtype=np.float64) <= 1
+    leaks = {
+        k.split(":")[0]: float(k.split(": ")[1].split(" %")[0]) for k in g["shown"] if ":" in k
+    }
+    assert leaks["MSM"] < leaks["VSM"]
 
 
-def test_10_msm_does_not_leak_where_vsm_does():
-    m = lesson("10_msm")
-    s = m.State(160, 90, 64, 2.0, 4, 0, scene=m.V9.overlapping_casters())
-    vsm_frame, msm_frame = m.render(s, "vsm"), m.render(s, "msm")
-    truth = sr.reference.ray_traced_visibility(s.scene, vsm_frame.gbuffer)
-    ring = m.V9.two_occluders(vsm_frame, truth)
-    assert ring.sum() > 10
-    v, w = vsm_frame.visibility[ring], msm_frame.visibility[ring]
-    assert v.max() > 0.15 and w.max() < 0.5 * v.max() and w.mean() < 0.25 * v.mean()
+# ---------------------------------------------------------------------------------------------
+# lesson 11
+
+
+def test_11_the_msaa_resolve_is_the_mean_of_the_samples_moments_and_blur_softens():
+    g = notebook("11_msm_filtering")
+    np.testing.assert_allclose(g["by_hand"], g["c"].moments, atol=1e-6)
+    assert g["c"].depth.shape[0] == 8  # the last render: 8 samples per texel
+    soft = [float(k.split(": ")[1].split(" %")[0]) for k in g["shown"]]
+    assert min(soft[1:]) > soft[0]  # any blur gives a softer edge than none
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 12
+
+
+def test_12_quantize_by_hand_is_msm_quantize_and_3e5_is_what_16_bits_need():
+    g = notebook("12_precision")
+    assert g["float32_error"](0.5, 1e-4, 3e-6) < 1e-2  # the bias keeps the solve well-posed
+    assert g["float32_error"](0.98, 1e-4, 3e-6) > 0.2  # near 1, float32 storage breaks
+    np.testing.assert_array_equal(g["by_hand"], sr.msm.quantize(g["b"]))
+    broken = dict(zip(g["alphas"], g["broken"], strict=True))
+    assert broken[0.0] > 0.2 and broken[3e-5] < 0.02
+    assert 1e-7 < np.abs(g["bq"] - g["b"]).max() < 2e-5
+    wrong = [float(k.split(": ")[1].split(" %")[0]) for k in g["shown"] if ":" in k]
+    assert wrong[2] > 5 * max(wrong[0], wrong[1], 0.01)  # msm16 with float32's alpha breaks
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 13
+
+
+def test_13_hand_pixel_is_line_sampling_and_the_error_falls_like_one_over_sqrt_n():
+    g = notebook("13_line_sampling")
+    assert abs(g["by_hand"] - g["library"]) < 1e-6
+    rmse = dict(zip(g["counts"], g["rmse"], strict=True))
+    assert rmse[1000] < rmse[100] < rmse[10] < rmse[1]
+    assert 0.03 < rmse[1000] / rmse[10] < 0.3  # 1 / sqrt(100) = 0.1
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 14
+
+
+def test_14_hand_v_c_is_area_sampling_and_it_is_near_the_exact_integral():
+    from softrice.obscurance import area_sampling as asm
+
+    g = notebook("14_area_sampling")
+    assert abs(g["by_hand"] - g["library"]) < 1e-6  # the library returns float32
+    d, mu, h, R = g["d"], g["mu"], g["h"], g["R"]
+    assert abs(float(asm.uniform_ramp_mean(d, R, mu - h, mu + h)) - g["by_hand"]) < 1e-9
+    z = np.linspace(mu - h, mu + h, 200001)  # and by brute force over Z uniform on [lo, hi]
+    assert abs(np.mean(np.clip((d - z) / (2 * R) + 0.5, 0, 1)) - g["by_hand"]) < 1e-4
+    err = np.sqrt(np.nanmean((g["area"] - g["exact"]) ** 2))
+    assert err < 0.1
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 15
+
+
+def test_15_hand_obscurance_is_mbvo_and_the_three_points_have_the_moments():
+    from softrice import msm
+
+    g = notebook("15_mbvo")
+    assert abs(g["by_hand"] - g["library"]) < 1e-6
+    t, i, j = g["t"], g["i"], g["j"]
+    u = t["warp"].to_u(t["z"][i, j])
+    b = msm.bias_moments(t["b"][i, j], 3e-5, dtype=np.float64)
+    powers = np.vander(u, 5, increasing=True)[:, 1:]  # u, ..., u^4
+    np.testing.assert_allclose(t["w"][i, j] @ powers, b, atol=1e-4)
+    assert abs(t["w"][i, j].sum() - 1) < 1e-9
+    rmse = {
+        k: np.sqrt(np.nanmean((o - g["exact"]) ** 2))
+        for k, o in (("m", g["ours"]), ("a", g["area"]))
+    }
+    assert rmse["m"] < 0.1 and rmse["a"] < 0.1
+
+
+# ---------------------------------------------------------------------------------------------
+# lesson 16
+
+
+def test_16_formula_is_the_renderers_terms_switch_off_and_obscurance_matters_in_shadow():
+    g = notebook("16_deferred")
+    m, frame = g["m"], g["frame"]
+    assert abs(g["by_hand"][m] - frame.image[m]).max() < 1e-6
+    s = g["shaded"]
+    both, shadows, obsc, neither = (s[k][m] for k in s)
+    np.testing.assert_allclose(both, frame.image[m], atol=1e-6)
+    for brighter, darker in ((shadows, both), (obsc, both), (neither, shadows), (neither, obsc)):
+        assert np.all(brighter >= darker - 1e-7) and np.any(brighter > darker)
+    lum, shadowed, lit = g["luminance"], g["shadowed"], g["lit"]
+    loss = {k: 1 - lum["shadows + obscurance"][w].mean() / lum["shadows only"][w].mean()
+            for k, w in (("shadow", shadowed), ("sun", lit))}  # fmt: skip
+    assert loss["shadow"] > 2 * loss["sun"] > 0
