@@ -128,13 +128,24 @@ def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
 PNG_COMPRESS_LEVEL = 3
 
 
+#: Elements :func:`_encode_float` converts at a time (its float64 scratch: 8 MB).
+_ENCODE_BLOCK = 1 << 20
+
+
 def _encode_float(a: np.ndarray) -> np.ndarray:
-    """[0, 1] floats -> uint8, round half up: floor(clip(x, 0, 1) * 255 + 0.5); NaN -> 0."""
-    x = np.fmax(a.astype(np.float64), 0.0)  # fmax turns NaN into 0
-    np.minimum(x, 1.0, out=x)
-    x *= 255.0
-    x += 0.5
-    return np.floor(x, out=x).astype(np.uint8)
+    """[0, 1] floats -> uint8, round half up: floor(clip(x, 0, 1) * 255 + 0.5); NaN -> 0.
+
+    In float64, a block of rows at a time, so a large image needs no float64 copy of itself.
+    """
+    out = np.empty(a.shape, np.uint8)
+    rows = max(1, _ENCODE_BLOCK // max(1, a[0].size))
+    for r in range(0, a.shape[0], rows):
+        x = np.fmax(a[r : r + rows].astype(np.float64), 0.0)  # fmax turns NaN into 0
+        np.minimum(x, 1.0, out=x)
+        x *= 255.0
+        x += 0.5
+        out[r : r + rows] = np.floor(x, out=x)
+    return out
 
 
 def _png_chunk(kind: bytes, data: bytes) -> bytes:
@@ -357,7 +368,7 @@ def _normalise(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 def _paint(rgb: np.ndarray, empty: np.ndarray, background: ArrayLike, name: str) -> np.ndarray:
     rgb = np.asarray(rgb, dtype=np.float32)
-    rgb[empty] = _as_colour(background, name).astype(np.float32)
+    np.copyto(rgb, _as_colour(background, name).astype(np.float32), where=empty[..., None])
     return rgb
 
 
@@ -406,7 +417,7 @@ def depth_to_grey(
     if empty is not None:
         valid &= d != empty
     lo, hi = _range(d, valid, lo, hi)
-    grey = 1.0 - _normalise(np.where(valid, d, lo), lo, hi)
+    grey = (1.0 - _normalise(np.where(valid, d, lo), lo, hi)).astype(np.float32)
     rgb = np.repeat(grey[..., None], 3, axis=-1)
     return _paint(rgb, ~valid, background, "background")
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -303,35 +303,41 @@ def frame_views(frame: Frame) -> dict[str, View]:
     >>> views["image"].caption, views["visibility"].ticks[-1]
     ('', (1.0, '1 lit'))
     """
+    return {name: build() for name, build in _view_builders(frame).items()}
+
+
+def _view_builders(frame: Frame) -> dict[str, Callable[[], View]]:
+    """:func:`frame_views`'s entries, each as a function that builds its view when called
+    (``write_views`` keeps only the views being written in memory)."""
     g = frame.gbuffer
-    views = {
-        "image": View(display_image(frame)),
-        "depth": _depth_view(frame),
-        "view_depth": _view_depth_view(frame),
-        "normal": _normal_view(frame),
-        "albedo": _plain(
+    builders = {
+        "image": lambda: View(display_image(frame)),
+        "depth": lambda: _depth_view(frame),
+        "view_depth": lambda: _view_depth_view(frame),
+        "normal": lambda: _normal_view(frame),
+        "albedo": lambda: _plain(
             frame, images.albedo_to_rgb(g.albedo), "albedo: the surface colour (sRGB)"
         ),
-        "triangle": _plain(
+        "triangle": lambda: _plain(
             frame,
             images.ids_to_rgb(g.triangle),
             "triangle: the visibility buffer's triangle id, a hashed colour each",
         ),
-        "mesh": _plain(
+        "mesh": lambda: _plain(
             frame,
             images.ids_to_rgb(g.mesh),
             "mesh: which mesh each pixel shows, a hashed colour each",
         ),
-        "visibility": _visibility_view(frame),
-        "obscurance": _obscurance_view(frame),
+        "visibility": lambda: _visibility_view(frame),
+        "obscurance": lambda: _obscurance_view(frame),
     }
     if frame.shadows is not None and frame.shadows.cascades:
-        views["cascade"] = _cascade_view(frame)
-        views["texel_density"] = _texel_density_view(frame)
+        builders["cascade"] = lambda: _cascade_view(frame)
+        builders["texel_density"] = lambda: _texel_density_view(frame)
         for c in frame.shadows.cascades:
             if c.depth is not None:
-                views[f"shadow_map_{c.index}"] = _shadow_map_view(c)
-    return views
+                builders[f"shadow_map_{c.index}"] = lambda c=c: _shadow_map_view(c)
+    return builders
 
 
 # --------------------------------------------------------------------------------------------
@@ -437,15 +443,22 @@ def contact_sheet(views: Mapping[str, View], tile: tuple[int, int], columns: int
     >>> contact_sheet(views, (40, 20)).shape[1] >= 40
     True
     """
+    return _sheet([_card(name, view, tile) for name, view in views.items()], columns)
+
+
+def _card(name: str, view: View, tile: tuple[int, int]) -> np.ndarray:
+    """One tile of the contact sheet: ``view`` scaled into the ``tile`` box, centred, keyed."""
     width, height = tile
-    tiles = []
-    for name, view in views.items():
-        image = _fit(view.image, width, height)
-        centred = np.zeros((image.shape[0], max(width, image.shape[1]), 3), np.float32)
-        x0 = (centred.shape[1] - image.shape[1]) // 2
-        centred[:, x0 : x0 + image.shape[1]] = image
-        caption = view.caption or f"{name}: the shaded frame"
-        tiles.append(keyed(View(centred, caption, view.ramp, view.ticks, view.swatches)))
+    image = _fit(view.image, width, height)
+    centred = np.zeros((image.shape[0], max(width, image.shape[1]), 3), np.float32)
+    x0 = (centred.shape[1] - image.shape[1]) // 2
+    centred[:, x0 : x0 + image.shape[1]] = image
+    caption = view.caption or f"{name}: the shaded frame"
+    return keyed(View(centred, caption, view.ramp, view.ticks, view.swatches))
+
+
+def _sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
+    """The keyed tiles (:func:`_card`) on a grid, each padded to the tallest and widest."""
     tile_h = max(t.shape[0] for t in tiles)
     tile_w = max(t.shape[1] for t in tiles)
     cards = []
@@ -480,15 +493,17 @@ def write_views(frame: Frame, out: Path) -> list[Path]:
     >>> paths[0].name, paths[-1].name
     ('image.png', 'contact_sheet.png')
     """
-    views = frame_views(frame)
+    builders = _view_builders(frame)
     tile = tile_size(*frame.gbuffer.shape[::-1])
 
-    def write(name: str) -> Path:
-        image = contact_sheet(views, tile) if name == "contact_sheet" else keyed(views[name])
-        return images.write_png(out / f"{name}.png", image)
+    def write(name: str) -> tuple[Path, np.ndarray]:
+        view = builders[name]()  # built here and dropped after: two views in memory at most
+        return images.write_png(out / f"{name}.png", keyed(view)), _card(name, view, tile)
 
     # Drawing keys, scaling tiles and zlib release the GIL for most of their time: one thread
-    # per core draws and writes the files, the contact sheet (the largest job) first.
+    # per core builds, draws and writes the views, the largest (the shadow maps) first.
+    order = sorted(builders, key=lambda name: not name.startswith("shadow_map"))
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        sheet, *files = pool.map(write, ["contact_sheet", *views])
-    return [*files, sheet]
+        done = dict(zip(order, pool.map(write, order), strict=True))
+    sheet = images.write_png(out / "contact_sheet.png", _sheet([done[n][1] for n in builders]))
+    return [*(done[n][0] for n in builders), sheet]

@@ -39,6 +39,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
+from numba.core import event
+
 from softrice.settings import (
     BIAS_OPTIONS,
     CLI_PRESET,
@@ -370,6 +372,42 @@ def _silent(message: str) -> None:
     pass
 
 
+#: Seconds the first ``softrice render`` spends compiling on an empty Numba cache (the
+#: "cold" row of ``python benchmarks/startup.py``, 2-core Xeon VM; benchmarks/RESULTS.md).
+FIRST_COMPILE_S = 30
+
+
+class CompileNotice(event.Listener):
+    """Prints one line on ``stream`` when Numba starts compiling a kernel (an empty or
+    stale cache, e.g. the first run after installing): what is happening and for how long.
+
+    Use as a context manager around the work; a cached run prints nothing. It listens to
+    Numba's ``numba:compile`` event, which fires only when a kernel is not in the cache.
+    """
+
+    def __init__(self, stream: TextIO | None = None, seconds: float = FIRST_COMPILE_S):
+        self.stream = stream
+        self.seconds = seconds
+        self.shown = False
+
+    def __enter__(self) -> CompileNotice:
+        event.register("numba:compile", self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        event.unregister("numba:compile", self)
+
+    def on_start(self, ev: event.Event) -> None:
+        if not self.shown:
+            self.shown = True
+            print(f"softrice: compiling the Numba kernels for the first run (about "
+                  f"{self.seconds:.0f} s on two cores; cached for the next runs)",
+                  file=self.stream or sys.stderr, flush=True)  # fmt: skip
+
+    def on_end(self, ev: event.Event) -> None:
+        pass
+
+
 # ---------------------------------------------------------------------------------------------
 # render
 
@@ -622,7 +660,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "render":
             progress = None if args.quiet else Progress()
             try:
-                return render_command(args, progress)
+                if args.quiet:
+                    return render_command(args, progress)
+                with CompileNotice():
+                    return render_command(args, progress)
             finally:
                 if progress is not None:
                     progress.close()

@@ -1,0 +1,175 @@
+"""Start-up, memory and frame time of ``softrice render``: the figures of README's start-up paragraph.
+
+Each measurement of a whole command runs in a fresh process (``python -m softrice.tools.cli
+render --quiet``, what the ``softrice`` script runs), timed from the parent (wall clock,
+Python's start included) with its peak resident set size from ``os.wait4``:
+
+- **import**: ``python -c "import softrice"`` (median of 5);
+- **cold**: ``softrice render`` with an empty Numba cache (a fresh ``NUMBA_CACHE_DIR``, so
+  nothing of the package's own cache is deleted); the kernels are compiled and cached there;
+- **cached**: the same command again with that cache (median of 3);
+- **tiny**: ``softrice render --width 64 --height 36`` with the cache (peak memory);
+- **frame**: the fast and balanced presets at 1280x720 inside one warm process, seconds per
+  stage (``frame.timings``), median of ``--reps``.
+
+``--profile`` adds where the cold start's compile time goes: every Numba compilation of the
+default render, by kernel and signature, its own seconds (the time of the kernels it
+compiles on the way, e.g. a ``@njit`` helper it calls, is given to them), from Numba's
+``numba:compile`` events.
+
+Usage::
+
+    python benchmarks/startup.py                 # everything (about a minute on 2 cores)
+    python benchmarks/startup.py --profile       # and the compile profile
+    python benchmarks/startup.py --no-cold       # skip the cold start (the slow part)
+
+Timings are wall-clock and never part of the tests. Results: benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import cpu_model, format_table, load_average  # noqa: E402
+
+RENDER = [sys.executable, "-m", "softrice.tools.cli", "render", "--quiet"]
+IMPORT = [sys.executable, "-c", "import softrice"]
+
+
+def run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """(wall seconds, peak RSS in MB) of one child process; raises if it fails."""
+    t0 = time.perf_counter()
+    child = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(child.pid, 0)
+    seconds = time.perf_counter() - t0
+    err = child.stderr.read().decode()
+    child.stderr.close()
+    child.returncode = os.waitstatus_to_exitcode(status)
+    if child.returncode:
+        raise RuntimeError(f"{' '.join(argv)} failed ({child.returncode}):\n{err}")
+    return seconds, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
+
+
+def measure_commands(out: Path, cold: bool, reps: int) -> list[list[str]]:
+    cache = Path(tempfile.mkdtemp(prefix="softrice-numba-cache-"))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    render = [*RENDER, "--out", str(out / "default")]
+    tiny = [*RENDER, "--out", str(out / "tiny"), "--width", "64", "--height", "36"]
+    rows = []
+    imports = [run(IMPORT, env) for _ in range(5)]
+    rows.append(["import softrice", *_stats(imports)])
+    if cold:
+        rows.append(["cold softrice render (empty cache)", *_stats([run(render, env)])])
+    else:
+        run(render, env)  # fill the cache
+    rows.append(["cached softrice render", *_stats([run(render, env) for _ in range(reps)])])
+    rows.append(["cached softrice render 64x36", *_stats([run(tiny, env) for _ in range(reps)])])
+    return rows
+
+
+def _stats(results: list[tuple[float, float]]) -> list[str]:
+    seconds = [s for s, _ in results]
+    return [f"{statistics.median(seconds):.2f}", f"{min(seconds):.2f}-{max(seconds):.2f}",
+            f"{max(m for _, m in results):.0f}"]  # fmt: skip
+
+
+def measure_frames(reps: int) -> str:
+    """The fast and balanced presets at 1280x720 in this (warm) process, per stage."""
+    import render as bench  # benchmarks/render.py
+
+    import softrice as sr
+
+    scene = sr.builtin_scene("sushi-bar")
+    settings = [("fast", (1280, 720)), ("balanced", (1280, 720))]
+    return bench.table(bench.measure(scene, settings, reps), markdown=False)
+
+
+# --- the compile profile -------------------------------------------------------------------
+
+
+def profile_child() -> None:
+    """In a fresh process on an empty cache: the default render with every Numba compile
+    event recorded; prints JSON rows (kernel, signature, own seconds, with callees)."""
+    from numba.core import event
+
+    from softrice.tools import cli
+
+    spans = []  # (start, end, name, signature)
+    open_ = {}
+
+    class Recorder(event.Listener):
+        def on_start(self, ev):
+            open_[id(ev.data)] = time.perf_counter()
+
+        def on_end(self, ev):
+            t = time.perf_counter()
+            d = ev.data["dispatcher"]
+            name = f"{d.py_func.__module__}.{d.py_func.__qualname__}"
+            spans.append((open_.pop(id(ev.data)), t, name, str(ev.data["args"])))
+
+    with event.install_listener("numba:compile", Recorder()), tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        cli.main(["render", "--quiet", "--out", d])
+        total = time.perf_counter() - t0
+    rows = []
+    for start, end, name, sig in spans:
+        around = [sp for sp in spans if sp[0] < start and end < sp[1]]
+        inside = [sp for sp in spans if start < sp[0] and sp[1] < end]
+        direct = [a for a in inside if not any(b[0] < a[0] and a[1] < b[1] for b in inside)]
+        parent = min(around, key=lambda sp: sp[1] - sp[0])[2] if around else ""
+        rows.append({"kernel": name, "signature": sig, "parent": parent,
+                     "own_s": end - start - sum(e - s for s, e, *_ in direct),
+                     "with_callees_s": end - start})  # fmt: skip
+    print(json.dumps({"total_s": total, "rows": rows}))
+
+
+def compile_profile() -> str:
+    cache = tempfile.mkdtemp(prefix="softrice-numba-cache-")
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+    out = subprocess.run([sys.executable, __file__, "--profile-child"], env=env, check=True,
+                         capture_output=True, text=True).stdout  # fmt: skip
+    data = json.loads(out.strip().splitlines()[-1])
+    rows = sorted(data["rows"], key=lambda r: -r["own_s"])
+    compiled = sum(r["own_s"] for r in rows)
+    body = [[r["kernel"].removeprefix("softrice."), r["signature"][:90], f"{r['own_s']:.2f}",
+             f"{r['with_callees_s']:.2f}"] for r in rows]  # fmt: skip
+    head = ["kernel", "signature", "own s", "with callees s"]
+    return (f"cold render in-process {data['total_s']:.1f} s, of which compiling "
+            f"{compiled:.1f} s in {len(rows)} compilations:\n"
+            + format_table(head, body, markdown=False))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--no-cold", action="store_true", help="skip the cold start")
+    p.add_argument("--profile", action="store_true", help="add the compile profile")
+    p.add_argument("--reps", type=int, default=3, help="cached runs and frames (3)")
+    p.add_argument("--profile-child", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.profile_child:
+        profile_child()
+        return 0
+    print(f"cpu: {cpu_model()}, {os.cpu_count()} CPUs, load average: {load_average()}")
+    with tempfile.TemporaryDirectory() as out:
+        rows = measure_commands(Path(out), not args.no_cold, args.reps)
+    print(format_table(["command", "median s", "min-max s", "peak RSS MB"], rows, False))
+    print(f"\nframe seconds per stage (median of {args.reps}), sushi bar, in a warm process:")
+    print(measure_frames(args.reps))
+    if args.profile:
+        print("\n" + compile_profile())
+    print(f"\nload average at the end: {load_average()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
