@@ -1,4 +1,4 @@
-"""Start-up, memory and frame time of ``softrice render``: the figures of README's start-up paragraph.
+"""Start-up, memory and frame time of `softrice render`: the figures of README's start-up lines.
 
 Each measurement of a whole command runs in a fresh process (``python -m softrice.tools.cli
 render --quiet``, what the ``softrice`` script runs), timed from the parent (wall clock,
@@ -46,8 +46,8 @@ RENDER = [sys.executable, "-m", "softrice.tools.cli", "render", "--quiet"]
 IMPORT = [sys.executable, "-c", "import softrice"]
 
 
-def run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """(wall seconds, peak RSS in MB) of one child process; raises if it fails."""
+def run(argv: list[str], env: dict[str, str]) -> tuple[float, float, float]:
+    """(wall seconds, CPU seconds, peak RSS in MB) of one child process; raises if it fails."""
     t0 = time.perf_counter()
     child = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _, status, usage = os.wait4(child.pid, 0)
@@ -57,7 +57,8 @@ def run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
     child.returncode = os.waitstatus_to_exitcode(status)
     if child.returncode:
         raise RuntimeError(f"{' '.join(argv)} failed ({child.returncode}):\n{err}")
-    return seconds, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
+    cpu = usage.ru_utime + usage.ru_stime
+    return seconds, cpu, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
 
 
 def measure_commands(out: Path, cold: bool, reps: int) -> list[list[str]]:
@@ -77,10 +78,11 @@ def measure_commands(out: Path, cold: bool, reps: int) -> list[list[str]]:
     return rows
 
 
-def _stats(results: list[tuple[float, float]]) -> list[str]:
-    seconds = [s for s, _ in results]
+def _stats(results: list[tuple[float, float, float]]) -> list[str]:
+    seconds = [s for s, _, _ in results]
     return [f"{statistics.median(seconds):.2f}", f"{min(seconds):.2f}-{max(seconds):.2f}",
-            f"{max(m for _, m in results):.0f}"]  # fmt: skip
+            f"{statistics.median(c for _, c, _ in results):.2f}",
+            f"{max(m for *_, m in results):.0f}"]  # fmt: skip
 
 
 def measure_frames(reps: int) -> str:
@@ -109,18 +111,18 @@ def profile_child() -> None:
 
     class Recorder(event.Listener):
         def on_start(self, ev):
-            open_[id(ev.data)] = time.perf_counter()
+            open_[id(ev.data)] = time.thread_time()
 
         def on_end(self, ev):
-            t = time.perf_counter()
+            t = time.thread_time()
             d = ev.data["dispatcher"]
             name = f"{d.py_func.__module__}.{d.py_func.__qualname__}"
             spans.append((open_.pop(id(ev.data)), t, name, str(ev.data["args"])))
 
     with event.install_listener("numba:compile", Recorder()), tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         cli.main(["render", "--quiet", "--out", d])
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, time.process_time() - c0
     rows = []
     for start, end, name, sig in spans:
         around = [sp for sp in spans if sp[0] < start and end < sp[1]]
@@ -130,7 +132,7 @@ def profile_child() -> None:
         rows.append({"kernel": name, "signature": sig, "parent": parent,
                      "own_s": end - start - sum(e - s for s, e, *_ in direct),
                      "with_callees_s": end - start})  # fmt: skip
-    print(json.dumps({"total_s": total, "rows": rows}))
+    print(json.dumps({"total_s": total, "cpu_s": cpu, "rows": rows}))
 
 
 def compile_profile() -> str:
@@ -144,9 +146,11 @@ def compile_profile() -> str:
     body = [[r["kernel"].removeprefix("softrice."), r["signature"][:90], f"{r['own_s']:.2f}",
              f"{r['with_callees_s']:.2f}"] for r in rows]  # fmt: skip
     head = ["kernel", "signature", "own s", "with callees s"]
-    return (f"cold render in-process {data['total_s']:.1f} s, of which compiling "
-            f"{compiled:.1f} s in {len(rows)} compilations:\n"
-            + format_table(head, body, markdown=False))
+    return (
+        f"cold render in-process: {data['total_s']:.1f} s wall, {data['cpu_s']:.1f} s CPU, "
+        f"of which compiling {compiled:.1f} s CPU (main thread) in {len(rows)} "
+        "compilations:\n" + format_table(head, body, markdown=False)
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -162,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"cpu: {cpu_model()}, {os.cpu_count()} CPUs, load average: {load_average()}")
     with tempfile.TemporaryDirectory() as out:
         rows = measure_commands(Path(out), not args.no_cold, args.reps)
-    print(format_table(["command", "median s", "min-max s", "peak RSS MB"], rows, False))
+    print(format_table(["command", "median s", "min-max s", "CPU s", "peak RSS MB"], rows, False))
     print(f"\nframe seconds per stage (median of {args.reps}), sushi bar, in a warm process:")
     print(measure_frames(args.reps))
     if args.profile:

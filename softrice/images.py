@@ -42,10 +42,7 @@ import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
-import imageio.v3 as iio
-import matplotlib
 import numpy as np
-from matplotlib import font_manager
 from numpy.typing import ArrayLike
 from PIL import Image, ImageDraw, ImageFont
 
@@ -260,6 +257,8 @@ def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = F
         else:
             # zlib level 3: ~2x faster than the default for ~12 % larger files (measured on
             # the sushi bar's views); the bytes are still the same for the same image
+            import imageio.v3 as iio  # imported when first used: `import softrice` stays quick
+
             iio.imwrite(str(tmp), data, extension=".png", compress_level=PNG_COMPRESS_LEVEL)
         fd = os.open(tmp, os.O_RDONLY)
         try:
@@ -636,6 +635,8 @@ def colormap(
     nan = np.isnan(v)
     lo, hi = _range(v, ~nan, lo, hi)
     t = _normalise(np.where(nan, lo, v), lo, hi)
+    import matplotlib  # imported when first used: `import softrice` stays quick
+
     rgb = matplotlib.colormaps[COLORMAPS[name]](t)[..., :3]
     return _paint(rgb, nan, background, "background")
 
@@ -693,6 +694,8 @@ def count_to_rgb(counts: ArrayLike) -> np.ndarray:
 def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     """DejaVu Sans (shipped with matplotlib) at ``size`` pixels, drawn by Pillow."""
     try:
+        from matplotlib import font_manager  # imported when first used
+
         path = font_manager.findfont("DejaVu Sans", fallback_to_default=True)
         return ImageFont.truetype(path, size)
     except OSError:  # pragma: no cover - a matplotlib without its fonts

@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
 import numpy as np
 from PIL import Image
 
@@ -58,8 +57,14 @@ __all__ = [
     "write_views",
 ]
 
-#: Petroff's ten colour-blind-accessible colours (matplotlib ``petroff10``), one per cascade.
-CASCADE_COLOURS: np.ndarray = np.array(matplotlib.color_sequences["petroff10"], np.float64)
+#: Petroff's ten colour-blind-accessible colours: matplotlib's ``petroff10`` written out, so
+#: that importing softrice needs no matplotlib (tests/test_views.py checks they are its own).
+PETROFF10 = ("#3f90da", "#ffa90e", "#bd1f01", "#94a4a2", "#832db6", "#a96b59", "#e76300",
+             "#b9ac70", "#717581", "#92dadd")  # fmt: skip
+#: One colour per cascade: :data:`PETROFF10` as RGB in [0, 1].
+CASCADE_COLOURS: np.ndarray = np.array(
+    [[int(c[k : k + 2], 16) / 255 for k in (1, 3, 5)] for c in PETROFF10], np.float64
+)
 
 #: The grey of pixels without a value in the colour-mapped views (visibility, texel density).
 NO_VALUE: tuple[float, float, float] = (0.5, 0.5, 0.5)

@@ -554,3 +554,24 @@ def test_bad_motion_options_exit_2(tmp_path, capsys, bad):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert ("keyframes" in err) or ("--frames" in err) or ("--path" in err)
+
+
+def test_compile_notice_says_once_that_kernels_compile_and_nothing_when_cached():
+    from numba import njit
+
+    @njit
+    def twice(x):
+        return 2 * x
+
+    stream = io.StringIO()
+    with cli.CompileNotice(stream, seconds=12):
+        twice(1)  # compiles (int64)
+        twice(1.5)  # compiles again (float64): still one line
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 1 and "compiling the Numba kernels" in lines[0] and "12 s" in lines[0]
+    quiet = io.StringIO()
+    with cli.CompileNotice(quiet):
+        twice(2)  # already compiled: no compile event
+    assert quiet.getvalue() == ""
+    twice(3.0 + 1j)  # after the block the listener is gone
+    assert quiet.getvalue() == ""

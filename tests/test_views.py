@@ -187,3 +187,20 @@ def test_cascade_to_rgb_rejects_floats():
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_cascade_colours_are_matplotlibs_petroff10():
+    # written out in views.py so that `import softrice` needs no matplotlib
+    expected = np.array(matplotlib.color_sequences["petroff10"], np.float64)
+    assert views.CASCADE_COLOURS.shape == expected.shape
+    assert (views.CASCADE_COLOURS == expected).all()
+
+
+def test_importing_softrice_loads_no_plotting_or_mesh_library():
+    import subprocess
+    import sys
+
+    code = ("import sys, softrice; print(sorted(m for m in ('matplotlib', 'trimesh', 'imageio')"
+            " if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

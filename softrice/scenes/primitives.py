@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import trimesh
 from numpy.typing import ArrayLike
 
 from softrice import validation
@@ -251,6 +250,8 @@ def sphere(
     """
     r = validation.positive(radius, "radius")
     s = _count(subdivisions, "subdivisions", 0, maximum=7)
+    import trimesh  # imported when first used: `import softrice` stays quick
+
     ico = trimesh.creation.icosphere(subdivisions=s, radius=1.0)
     normals = np.asarray(ico.vertices, dtype=np.float64)
     normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
