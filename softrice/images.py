@@ -360,8 +360,10 @@ def _range(
 def _normalise(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """(v - lo) / (hi - lo) clipped to [0, 1]; an empty range maps v == lo to 0.5."""
     with np.errstate(invalid="ignore"):
-        if hi > lo:
-            return np.clip((v - lo) / (hi - lo), 0.0, 1.0)
+        if hi > lo:  # in place on one new array: (v - lo) / (hi - lo), clipped
+            t = np.subtract(v, lo)
+            t /= hi - lo
+            return np.clip(t, 0.0, 1.0, out=t)
         return np.where(v < lo, 0.0, np.where(v > hi, 1.0, 0.5))
 
 
@@ -416,7 +418,8 @@ def depth_to_grey(
     if empty is not None:
         valid &= d != empty
     lo, hi = _range(d, valid, lo, hi)
-    grey = (1.0 - _normalise(np.where(valid, d, lo), lo, hi)).astype(np.float32)
+    t = _normalise(np.where(valid, d, lo), lo, hi)
+    grey = np.subtract(1.0, t, out=t).astype(np.float32)
     rgb = np.repeat(grey[..., None], 3, axis=-1)
     return _paint(rgb, ~valid, background, "background")
 

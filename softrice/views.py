@@ -386,17 +386,31 @@ def keyed(view: View, width: int | None = None, height: int | None = None) -> np
     >>> out.shape[1], out.shape[0] > 10, bool((out[:10] == 0).all())
     (300, True, True)
     """
+    return _keyed(view, width, height)
+
+
+def _keyed(
+    view: View,
+    width: int | None = None,
+    height: int | None = None,
+    encode: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> np.ndarray:
+    """:func:`keyed`; with ``encode`` (``images._encode_float``) the image and the key are
+    encoded apart and placed in a uint8 array: the same pixels as ``encode(keyed(...))``
+    without a float copy of the whole picture."""
     w = view.image.shape[1] if width is None else width
     h = view.image.shape[0] if height is None else height
     image = _fit(view.image, w, h)
+    dtype = np.float32 if encode is None else np.uint8
+    encode = encode or (lambda x: x)
     if not view.caption:
-        return image
+        return encode(image)
     key_w = max(w, image.shape[1], MIN_KEY_WIDTH)
     key = images.legend(key_w, view.caption, ramp=view.ramp, ticks=view.ticks,
                         swatches=view.swatches)  # fmt: skip
-    out = np.zeros((image.shape[0] + key.shape[0], key_w, 3), np.float32)
-    out[: image.shape[0], : image.shape[1]] = image
-    out[image.shape[0] :] = key
+    out = np.zeros((image.shape[0] + key.shape[0], key_w, 3), dtype)
+    out[: image.shape[0], : image.shape[1]] = encode(image)
+    out[image.shape[0] :] = encode(key)
     return out
 
 
@@ -503,7 +517,8 @@ def write_views(frame: Frame, out: Path) -> list[Path]:
 
     def write(name: str) -> tuple[Path, np.ndarray]:
         view = builders[name]()  # built here and dropped after: two views in memory at most
-        return images.write_png(out / f"{name}.png", keyed(view)), _card(name, view, tile)
+        png = _keyed(view, encode=images._encode_float)  # uint8: no float copy of it all
+        return images.write_png(out / f"{name}.png", png), _card(name, view, tile)
 
     # Drawing keys, scaling tiles and zlib release the GIL for most of their time: one thread
     # per core builds, draws and writes the views, the largest (the shadow maps) first.

@@ -412,6 +412,23 @@ class CompileNotice(event.Listener):
 # render
 
 
+#: glibc's ``mallopt`` parameter and the size from which buffers come straight from the OS.
+_M_MMAP_THRESHOLD, _MMAP_FROM = -3, 1 << 20
+
+
+def return_freed_buffers() -> bool:
+    """Have glibc map every buffer of 1 MB or more on its own, so that a freed temporary goes
+    back to the OS at once. (By default glibc raises that threshold each time a large buffer
+    is freed, and the heap then keeps the memory of the frame's temporaries: ~110 MB of the
+    default render's peak, ``python benchmarks/startup.py``.) False where there is no glibc."""
+    import ctypes
+
+    try:
+        return bool(ctypes.CDLL("libc.so.6").mallopt(_M_MMAP_THRESHOLD, _MMAP_FROM))
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
+        return False
+
+
 def _load(scene: str, seed: int):
     """The scene a command-line word names; :class:`UsageError` if there is none."""
     from softrice.scenes import builtin_scene, builtin_scenes
@@ -658,6 +675,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parse(argv)
         if args.command == "render":
+            return_freed_buffers()
             progress = None if args.quiet else Progress()
             try:
                 if args.quiet:
