@@ -11,7 +11,15 @@ tour and ``lessons/`` for step-through tutorials.
 import importlib
 import importlib.abc
 import importlib.util
+import os
 import sys
+
+# softrice asks BLAS only for tall, thin products (N x 3 vertices times a 3 x 3 matrix), where
+# OpenBLAS's threads spin-wait and compete with Numba's: ~10x the CPU time of one thread for
+# the same bits (benchmarks/startup.py). One BLAS thread unless the user chose otherwise; it
+# takes effect only if NumPy is not imported yet.
+if "numpy" not in sys.modules:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from softrice import images, motion, reference, transforms
 from softrice.gbuffer import GBuffer, build_gbuffer

@@ -413,15 +413,36 @@ def depth_to_grey(
     >>> depth_to_grey([0.2, 0.6, 1.0])[:, 0].astype(float).round(2).tolist()  # 1.0: empty
     [1.0, 0.0, 0.1]
     """
-    d = _as_float(depth, "depth")
-    valid = np.isfinite(d)
-    if empty is not None:
-        valid &= d != empty
-    lo, hi = _range(d, valid, lo, hi)
-    t = _normalise(np.where(valid, d, lo), lo, hi)
-    grey = np.subtract(1.0, t, out=t).astype(np.float32)
-    rgb = np.repeat(grey[..., None], 3, axis=-1)
-    return _paint(rgb, ~valid, background, "background")
+    a = validation.real_array(depth, "depth")
+    flat = a.reshape(-1)
+    blocks = [slice(k, k + _ENCODE_BLOCK) for k in range(0, flat.size, _ENCODE_BLOCK)]
+
+    def block(b: slice) -> tuple[np.ndarray, np.ndarray]:
+        # in float64, a block at a time: a large map needs no float64 copy of itself
+        d = flat[b].astype(np.float64)
+        valid = np.isfinite(d)
+        if empty is not None:
+            valid &= d != empty
+        return d, valid
+
+    if lo is None or hi is None:  # the range of the valid depths, block by block
+        lows, highs = [], []
+        for b in blocks:
+            d, valid = block(b)
+            if valid.any():
+                lows.append(float(d.min(where=valid, initial=np.inf)))
+                highs.append(float(d.max(where=valid, initial=-np.inf)))
+        lo = (min(lows) if lows else 0.0) if lo is None else lo
+        hi = (max(highs) if highs else 1.0) if hi is None else hi
+    lo, hi = _range(np.zeros(0), np.zeros(0, bool), lo, hi)  # checks the bounds, lo <= hi
+    rgb = np.empty((flat.size, 3), np.float32)
+    colour = _as_colour(background, "background").astype(np.float32)
+    for b in blocks:
+        d, valid = block(b)
+        t = _normalise(np.where(valid, d, lo), lo, hi)
+        rgb[b] = np.subtract(1.0, t, out=t).astype(np.float32)[:, None]
+        np.copyto(rgb[b], colour, where=~valid[:, None])
+    return rgb.reshape(a.shape + (3,))
 
 
 def normals_to_rgb(normal: ArrayLike, *, background: ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:

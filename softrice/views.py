@@ -225,8 +225,11 @@ def _texel_density_view(frame: Frame) -> View:
 
 def _shadow_map_view(cascade) -> View:
     depth = cascade.depth if cascade.depth.ndim == 2 else cascade.depth[0]  # MSAA: sample 0
-    drawn = depth[depth != 1.0]
-    lo, hi = (float(drawn.min()), float(drawn.max())) if drawn.size else (0.0, 1.0)
+    drawn = depth != 1.0  # min and max without a copy of the drawn texels
+    lo, hi = 0.0, 1.0
+    if drawn.any():
+        lo = float(depth.min(where=drawn, initial=np.inf))
+        hi = float(depth.max(where=drawn, initial=-np.inf))
     metres = cascade.depth_range  # orthographic: window depth 0 .. 1 is 0 .. depth_range m
     return View(
         images.depth_to_grey(depth, lo=lo, hi=hi),
@@ -356,9 +359,12 @@ def _fit(image: np.ndarray, width: int, height: int) -> np.ndarray:
     if scale >= 1.0:
         return image
     size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    channels = [np.ascontiguousarray(image[..., c], dtype=np.float32) for c in range(3)]
-    return np.stack([np.asarray(Image.fromarray(c).resize(size, Image.Resampling.BOX))
-                     for c in channels], axis=-1)  # fmt: skip
+
+    def channel(c: int) -> np.ndarray:  # one channel at a time: one float copy at a time
+        plane = Image.fromarray(np.ascontiguousarray(image[..., c], dtype=np.float32))
+        return np.asarray(plane.resize(size, Image.Resampling.BOX))
+
+    return np.stack([channel(c) for c in range(3)], axis=-1)
 
 
 def keyed(view: View, width: int | None = None, height: int | None = None) -> np.ndarray:
@@ -477,11 +483,13 @@ def _card(name: str, view: View, tile: tuple[int, int]) -> np.ndarray:
 
 
 def _sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
-    """The keyed tiles (:func:`_card`) on a grid, each padded to the tallest and widest."""
+    """The keyed tiles (:func:`_card`) on a grid, each padded to the tallest and widest;
+    ``tiles`` is emptied on the way (each tile dropped once it is padded)."""
     tile_h = max(t.shape[0] for t in tiles)
     tile_w = max(t.shape[1] for t in tiles)
     cards = []
-    for t in tiles:
+    while tiles:
+        t = tiles.pop(0)
         card = np.zeros((tile_h, tile_w, 3), np.float32)
         card[: t.shape[0], : t.shape[1]] = t
         cards.append(card)
@@ -525,5 +533,6 @@ def write_views(frame: Frame, out: Path) -> list[Path]:
     order = sorted(builders, key=lambda name: not name.startswith("shadow_map"))
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         done = dict(zip(order, pool.map(write, order), strict=True))
-    sheet = images.write_png(out / "contact_sheet.png", _sheet([done[n][1] for n in builders]))
-    return [*(done[n][0] for n in builders), sheet]
+    paths = [done[n][0] for n in builders]
+    tiles = [done.pop(n)[1] for n in builders]
+    return [*paths, images.write_png(out / "contact_sheet.png", _sheet(tiles))]

@@ -412,19 +412,15 @@ class CompileNotice(event.Listener):
 # render
 
 
-#: glibc's ``mallopt`` parameter and the size from which buffers come straight from the OS.
-_M_MMAP_THRESHOLD, _MMAP_FROM = -3, 1 << 20
-
-
-def return_freed_buffers() -> bool:
-    """Have glibc map every buffer of 1 MB or more on its own, so that a freed temporary goes
-    back to the OS at once. (By default glibc raises that threshold each time a large buffer
-    is freed, and the heap then keeps the memory of the frame's temporaries: ~110 MB of the
-    default render's peak, ``python benchmarks/startup.py``.) False where there is no glibc."""
+def release_free_memory() -> bool:
+    """Hand the heap's free pages back to the OS (glibc's ``malloc_trim``): the temporaries
+    of the render's stages, freed but kept by the allocator, then do not add to the peak of
+    writing the PNGs (~60 MB of the default render, ``python benchmarks/startup.py``). False
+    where there is no glibc."""
     import ctypes
 
     try:
-        return bool(ctypes.CDLL("libc.so.6").mallopt(_M_MMAP_THRESHOLD, _MMAP_FROM))
+        return bool(ctypes.CDLL("libc.so.6").malloc_trim(0))
     except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
         return False
 
@@ -583,6 +579,7 @@ def render_command(args: argparse.Namespace, progress: Progress | None = None) -
     else:
         frame = sr.render(scene, args.width, args.height, progress=say, **kwargs)
     say(f"writing PNGs to {args.out}")
+    release_free_memory()
     try:
         paths = save(frame, args.out, clip)
     except OSError as e:
@@ -675,7 +672,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parse(argv)
         if args.command == "render":
-            return_freed_buffers()
             progress = None if args.quiet else Progress()
             try:
                 if args.quiet:
