@@ -20,6 +20,10 @@ import sys
 # takes effect only if NumPy is not imported yet.
 if "numpy" not in sys.modules:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# Numba's OpenMP threads sleep when idle instead of spinning: with other work on the cores,
+# spinning threads take CPU the frame's own threads need (a frame under load: median 13.9 s
+# passive, 18.4 s default, 22.5 s active; benchmarks/RESULTS.md, "Under load").
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from softrice import images, motion, reference, transforms
 from softrice.gbuffer import GBuffer, build_gbuffer
