@@ -78,6 +78,25 @@ def measure_commands(out: Path, cold: bool, reps: int) -> list[list[str]]:
     return rows
 
 
+def readme_lines(rows: list[list[str]]) -> str:
+    """The start-up sentences of README.md (Quick start) with this run's figures."""
+    r = {row[0]: row for row in rows}
+    cold = r.get("cold softrice render (empty cache)")
+    cached, tiny, imp = (r["cached softrice render"], r["cached softrice render 64x36"],
+                         r["import softrice"])  # fmt: skip
+    first = (
+        f"The first run compiles the Numba kernels: `softrice render` took {cold[1]} s "
+        "with an empty cache and says so while it compiles. "
+        if cold
+        else ""
+    )
+    return (
+        f"{first}They are cached (`cache=True`), so the same command then took {cached[1]} s "
+        f"(peak memory {cached[4]} MB; {tiny[4]} MB at 64x36) and `import softrice` "
+        f"{imp[1]} s (`python benchmarks/startup.py`)."
+    )
+
+
 def _stats(results: list[tuple[float, float, float]]) -> list[str]:
     seconds = [s for s, _, _ in results]
     return [f"{statistics.median(seconds):.2f}", f"{min(seconds):.2f}-{max(seconds):.2f}",
@@ -167,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as out:
         rows = measure_commands(Path(out), not args.no_cold, args.reps)
     print(format_table(["command", "median s", "min-max s", "CPU s", "peak RSS MB"], rows, False))
+    print("\nREADME's start-up lines, from these figures:\n" + readme_lines(rows))
     print(f"\nframe seconds per stage (median of {args.reps}), sushi bar, in a warm process:")
     print(measure_frames(args.reps))
     if args.profile:

@@ -175,7 +175,6 @@ def _interpolate(
     mesh_albedo, view, eye, position, normal, albedo, view_depth, mesh,
 ):  # fmt: skip
     height, width = triangle.shape
-    vn = vertex_normals
     for row in prange(height):
         for col in range(width):
             t = triangle[row, col]
@@ -188,27 +187,31 @@ def _interpolate(
                 continue
             b0, b1, b2 = bary[row, col, 0], bary[row, col, 1], bary[row, col, 2]
             i0, i1, i2 = faces[t, 0], faces[t, 1], faces[t, 2]
-            px = b0 * positions[i0, 0] + b1 * positions[i1, 0] + b2 * positions[i2, 0]
-            py = b0 * positions[i0, 1] + b1 * positions[i1, 1] + b2 * positions[i2, 1]
-            pz = b0 * positions[i0, 2] + b1 * positions[i1, 2] + b2 * positions[i2, 2]
-            nx, ny, nz = face_normals[t, 0], face_normals[t, 1], face_normals[t, 2]
+            p = np.empty(3)
+            n = np.empty(3)
+            for c in range(3):
+                p[c] = b0 * positions[i0, c] + b1 * positions[i1, c] + b2 * positions[i2, c]
+                n[c] = face_normals[t, c]
             if smooth[t]:
-                sx = b0 * vn[i0, 0] + b1 * vn[i1, 0] + b2 * vn[i2, 0]
-                sy = b0 * vn[i0, 1] + b1 * vn[i1, 1] + b2 * vn[i2, 1]
-                sz = b0 * vn[i0, 2] + b1 * vn[i1, 2] + b2 * vn[i2, 2]
-                length = np.sqrt(sx**2 + sy**2 + sz**2)
+                ns = np.empty(3)
+                for c in range(3):
+                    ns[c] = (
+                        b0 * vertex_normals[i0, c]
+                        + b1 * vertex_normals[i1, c]
+                        + b2 * vertex_normals[i2, c]
+                    )
+                length = np.sqrt(ns[0] ** 2 + ns[1] ** 2 + ns[2] ** 2)
                 if length > 1e-12:  # opposite normals can cancel: keep the face normal
-                    nx, ny, nz = sx / length, sy / length, sz / length
+                    for c in range(3):
+                        n[c] = ns[c] / length
             # two-sided surfaces: the normal of the side the camera sees
-            facing = nx * (eye[0] - px) + ny * (eye[1] - py) + nz * (eye[2] - pz)
+            facing = sum([n[c] * (eye[c] - p[c]) for c in range(3)])
             sign = -1.0 if facing < 0.0 else 1.0
             k = face_mesh[t]
-            position[row, col, 0], position[row, col, 1], position[row, col, 2] = px, py, pz
-            normal[row, col, 0] = sign * nx
-            normal[row, col, 1] = sign * ny
-            normal[row, col, 2] = sign * nz
             for c in range(3):
+                position[row, col, c] = p[c]
+                normal[row, col, c] = sign * n[c]
                 albedo[row, col, c] = mesh_albedo[k, c]
-            view_depth[row, col] = -(view[2, 0] * px + view[2, 1] * py + view[2, 2] * pz
+            view_depth[row, col] = -(view[2, 0] * p[0] + view[2, 1] * p[1] + view[2, 2] * p[2]
                                      + view[2, 3])  # fmt: skip
             mesh[row, col] = k

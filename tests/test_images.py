@@ -68,6 +68,26 @@ def _decode_png16(raw: bytes) -> np.ndarray:
     return out.view(">u2").reshape(h, w, c).astype(np.uint16)
 
 
+@pytest.mark.parametrize("block", [1, 7, 1 << 20])
+def test_depth_to_grey_and_encoding_by_blocks_equal_the_formula(monkeypatch, block):
+    # the block size only bounds the scratch memory: any block gives the same pixels
+    monkeypatch.setattr(im, "_ENCODE_BLOCK", block)
+    rng = np.random.default_rng(5)
+    depth = rng.uniform(0.2, 0.9, (13, 11)).astype(np.float32)
+    depth[2, 3], depth[5, :4], depth[12, 10] = np.nan, 1.0, np.inf
+    grey = im.depth_to_grey(depth)
+    d = depth.astype(np.float64)
+    valid = np.isfinite(d) & (d != 1.0)
+    lo, hi = d[valid].min(), d[valid].max()
+    expected = np.where(valid, 1.0 - np.clip((d - lo) / (hi - lo), 0.0, 1.0), 0.0)
+    assert grey.dtype == np.float32 and grey.shape == (13, 11, 3)
+    assert (grey[valid] == expected[valid][:, None].astype(np.float32)).all()
+    assert (grey[~valid] == np.float32(im.BACKGROUND)).all()
+    x = np.concatenate([grey.reshape(-1), [np.nan, -0.5, 2.0, 0.5 / 255]]).reshape(-1, 1)
+    want = np.floor(np.clip(np.nan_to_num(x.astype(np.float64), nan=0.0), 0, 1) * 255 + 0.5)
+    assert (im._encode_float(x) == want.astype(np.uint8)).all()
+
+
 @pytest.mark.parametrize(("channels", "shape"), [(3, (4, 5)), (4, (7, 13)), (3, (1, 1))])
 def test_png_uint16_colour_written_as_is(tmp_path, channels, shape):
     a = _rng(2).integers(0, 65536, size=(*shape, channels), dtype=np.uint16)
@@ -505,23 +525,3 @@ def test_tick_labels_never_overlap_and_keep_both_ends():
         assert all(left >= 0 and left + font.getlength(text) <= width for _, left, text in placed)
     assert len(im._place_ticks(ticks, 5, 990, 1000, 5, font)) == 11
     assert len(im._place_ticks(ticks, 5, 390, 400, 5, font)) < 11
-
-
-@pytest.mark.parametrize("block", [1, 7, 1 << 20])
-def test_depth_to_grey_and_encoding_by_blocks_equal_the_formula(monkeypatch, block):
-    # the block size only bounds the scratch memory: any block gives the same pixels
-    monkeypatch.setattr(im, "_ENCODE_BLOCK", block)
-    rng = np.random.default_rng(5)
-    depth = rng.uniform(0.2, 0.9, (13, 11)).astype(np.float32)
-    depth[2, 3], depth[5, :4], depth[12, 10] = np.nan, 1.0, np.inf
-    grey = im.depth_to_grey(depth)
-    d = depth.astype(np.float64)
-    valid = np.isfinite(d) & (d != 1.0)
-    lo, hi = d[valid].min(), d[valid].max()
-    expected = np.where(valid, 1.0 - np.clip((d - lo) / (hi - lo), 0.0, 1.0), 0.0)
-    assert grey.dtype == np.float32 and grey.shape == (13, 11, 3)
-    assert (grey[valid] == expected[valid][:, None].astype(np.float32)).all()
-    assert (grey[~valid] == np.float32(im.BACKGROUND)).all()
-    x = np.concatenate([grey.reshape(-1), [np.nan, -0.5, 2.0, 0.5 / 255]]).reshape(-1, 1)
-    want = np.floor(np.clip(np.nan_to_num(x.astype(np.float64), nan=0.0), 0, 1) * 255 + 0.5)
-    assert (im._encode_float(x) == want.astype(np.uint8)).all()

@@ -66,6 +66,23 @@ def test_pngs_hold_the_view_at_the_top_left_and_a_key_below(frame, written):
             assert (key == 255).all(axis=-1).any(), f"{name}: no white text in the key"
 
 
+def test_cascade_colours_are_matplotlibs_petroff10():
+    # written out in views.py so that `import softrice` needs no matplotlib
+    expected = np.array(matplotlib.color_sequences["petroff10"], np.float64)
+    assert views.CASCADE_COLOURS.shape == expected.shape
+    assert (views.CASCADE_COLOURS == expected).all()
+
+
+def test_importing_softrice_loads_no_plotting_or_mesh_library():
+    import subprocess
+    import sys
+
+    code = ("import sys, softrice; print(sorted(m for m in ('matplotlib', 'trimesh', 'imageio')"
+            " if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
 def test_cascade_key_has_a_swatch_of_every_cascade_colour(frame, written):
     png = iio.imread(written / "cascade.png")
     h = frame.cascade.shape[0]
@@ -187,20 +204,3 @@ def test_cascade_to_rgb_rejects_floats():
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
-
-
-def test_cascade_colours_are_matplotlibs_petroff10():
-    # written out in views.py so that `import softrice` needs no matplotlib
-    expected = np.array(matplotlib.color_sequences["petroff10"], np.float64)
-    assert views.CASCADE_COLOURS.shape == expected.shape
-    assert (views.CASCADE_COLOURS == expected).all()
-
-
-def test_importing_softrice_loads_no_plotting_or_mesh_library():
-    import subprocess
-    import sys
-
-    code = ("import sys, softrice; print(sorted(m for m in ('matplotlib', 'trimesh', 'imageio')"
-            " if m in sys.modules))")  # fmt: skip
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
