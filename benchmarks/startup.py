@@ -84,16 +84,13 @@ def readme_lines(rows: list[list[str]]) -> str:
     cold = r.get("cold softrice render (empty cache)")
     cached, tiny, imp = (r["cached softrice render"], r["cached softrice render 64x36"],
                          r["import softrice"])  # fmt: skip
-    first = (
-        f"The first run compiles the Numba kernels: `softrice render` took {cold[1]} s "
-        "with an empty cache and says so while it compiles. "
-        if cold
-        else ""
-    )
+    first = (f"The first run compiles the Numba kernels: `softrice render` took "
+             f"{float(cold[1]):.0f} s with an empty cache and says so while it compiles. "
+             if cold else "")  # fmt: skip
     return (
-        f"{first}They are cached (`cache=True`), so the same command then took {cached[1]} s "
-        f"(peak memory {cached[4]} MB; {tiny[4]} MB at 64x36) and `import softrice` "
-        f"{imp[1]} s (`python benchmarks/startup.py`)."
+        f"{first}They are cached (`cache=True`), so the same command then took "
+        f"{float(cached[1]):.1f} s (peak memory {cached[4]} MB; {tiny[4]} MB at 64x36) and "
+        f"`import softrice` {float(imp[1]):.2f} s (`python benchmarks/startup.py`)."
     )
 
 
