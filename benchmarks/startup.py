@@ -145,27 +145,42 @@ def profile_child() -> None:
         inside = [sp for sp in spans if start < sp[0] and sp[1] < end]
         direct = [a for a in inside if not any(b[0] < a[0] and a[1] < b[1] for b in inside)]
         parent = min(around, key=lambda sp: sp[1] - sp[0])[2] if around else ""
-        rows.append({"kernel": name, "signature": sig, "parent": parent,
+        ours = [sp for sp in around if sp[2].startswith("softrice.")]
+        owner = name if name.startswith("softrice.") or not ours else min(
+            ours, key=lambda sp: sp[1] - sp[0])[2]  # fmt: skip
+        rows.append({"kernel": name, "signature": sig, "parent": parent, "owner": owner,
                      "own_s": end - start - sum(e - s for s, e, *_ in direct),
                      "with_callees_s": end - start})  # fmt: skip
     print(json.dumps({"total_s": total, "cpu_s": cpu, "rows": rows}))
 
 
-def compile_profile() -> str:
+def compile_profile(markdown: bool = False) -> str:
     cache = tempfile.mkdtemp(prefix="softrice-numba-cache-")
     env = {**os.environ, "NUMBA_CACHE_DIR": cache}
     out = subprocess.run([sys.executable, __file__, "--profile-child"], env=env, check=True,
                          capture_output=True, text=True).stdout  # fmt: skip
     data = json.loads(out.strip().splitlines()[-1])
-    rows = sorted(data["rows"], key=lambda r: -r["own_s"])
+    rows = data["rows"]
     compiled = sum(r["own_s"] for r in rows)
-    body = [[r["kernel"].removeprefix("softrice."), r["signature"][:90], f"{r['own_s']:.2f}",
-             f"{r['with_callees_s']:.2f}"] for r in rows]  # fmt: skip
-    head = ["kernel", "signature", "own s", "with callees s"]
+    kernels: dict[str, list] = {}  # softrice kernel -> [signatures, own s, Numba internals s]
+    for r in rows:
+        k = kernels.setdefault(r["owner"], [set(), 0.0, 0.0])
+        if r["kernel"] == r["owner"]:
+            k[0].add(r["signature"])
+            k[1] += r["own_s"]
+        else:  # a Numba library function compiled for this kernel (np.zeros, str, ...)
+            k[2] += r["own_s"]
+    order = sorted(kernels, key=lambda n: -(kernels[n][1] + kernels[n][2]))
+    body = []
+    for n in order:
+        signatures, own, library = kernels[n]
+        body.append([n.removeprefix("softrice."), str(len(signatures)), f"{own:.2f}",
+                     f"{library:.2f}", f"{own + library:.2f}"])  # fmt: skip
+    head = ["kernel", "signatures", "own s", "Numba library s", "total s"]
     return (
         f"cold render in-process: {data['total_s']:.1f} s wall, {data['cpu_s']:.1f} s CPU, "
         f"of which compiling {compiled:.1f} s CPU (main thread) in {len(rows)} "
-        "compilations:\n" + format_table(head, body, markdown=False)
+        "compilations (CPU s of the compiling thread):\n" + format_table(head, body, markdown)
     )
 
 
@@ -174,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-cold", action="store_true", help="skip the cold start")
     p.add_argument("--profile", action="store_true", help="add the compile profile")
     p.add_argument("--reps", type=int, default=3, help="cached runs and frames (3)")
+    p.add_argument("--markdown", action="store_true", help="the compile profile in Markdown")
     p.add_argument("--profile-child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.profile_child:
@@ -187,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nframe seconds per stage (median of {args.reps}), sushi bar, in a warm process:")
     print(measure_frames(args.reps))
     if args.profile:
-        print("\n" + compile_profile())
+        print("\n" + compile_profile(args.markdown))
     print(f"\nload average at the end: {load_average()}")
     return 0
 
