@@ -290,6 +290,27 @@ def test_unwritable_folder_is_found_by_trying_and_left_as_it_was(tmp_path, capsy
     assert list(tmp_path.iterdir()) == []  # the folders made to try it are gone
 
 
+def test_compile_notice_says_once_that_kernels_compile_and_nothing_when_cached():
+    from numba import njit
+
+    @njit
+    def twice(x):
+        return 2 * x
+
+    stream = io.StringIO()
+    with cli.CompileNotice(stream, seconds=12):
+        twice(1)  # compiles (int64)
+        twice(1.5)  # compiles again (float64): still one line
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 1 and "compiling the Numba kernels" in lines[0] and "12 s" in lines[0]
+    quiet = io.StringIO()
+    with cli.CompileNotice(quiet):
+        twice(2)  # already compiled: no compile event
+    assert quiet.getvalue() == ""
+    twice(3.0 + 1j)  # after the block the listener is gone
+    assert quiet.getvalue() == ""
+
+
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
 def test_folder_that_cannot_be_created(capsys):
     out = "/proc/softrice-cannot-exist/out"  # not even root can make folders in /proc
@@ -554,24 +575,3 @@ def test_bad_motion_options_exit_2(tmp_path, capsys, bad):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert ("keyframes" in err) or ("--frames" in err) or ("--path" in err)
-
-
-def test_compile_notice_says_once_that_kernels_compile_and_nothing_when_cached():
-    from numba import njit
-
-    @njit
-    def twice(x):
-        return 2 * x
-
-    stream = io.StringIO()
-    with cli.CompileNotice(stream, seconds=12):
-        twice(1)  # compiles (int64)
-        twice(1.5)  # compiles again (float64): still one line
-    lines = stream.getvalue().splitlines()
-    assert len(lines) == 1 and "compiling the Numba kernels" in lines[0] and "12 s" in lines[0]
-    quiet = io.StringIO()
-    with cli.CompileNotice(quiet):
-        twice(2)  # already compiled: no compile event
-    assert quiet.getvalue() == ""
-    twice(3.0 + 1j)  # after the block the listener is gone
-    assert quiet.getvalue() == ""
