@@ -11,7 +11,19 @@ tour and ``lessons/`` for step-through tutorials.
 import importlib
 import importlib.abc
 import importlib.util
+import os
 import sys
+
+# softrice asks BLAS only for tall, thin products (N x 3 vertices times a 3 x 3 matrix), where
+# OpenBLAS's threads spin-wait and compete with Numba's: ~10x the CPU time of one thread for
+# the same bits (benchmarks/startup.py). One BLAS thread unless the user chose otherwise; it
+# takes effect only if NumPy is not imported yet.
+if "numpy" not in sys.modules:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# Numba's OpenMP threads sleep when idle instead of spinning: with other work on the cores,
+# spinning threads take CPU the frame's own threads need (a frame under load: median 13.9 s
+# passive, 18.4 s default, 22.5 s active; benchmarks/RESULTS.md, "Under load").
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from softrice import images, motion, reference, transforms
 from softrice.gbuffer import GBuffer, build_gbuffer

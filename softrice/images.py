@@ -42,10 +42,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import imageio.v3 as iio
-import matplotlib
 import numpy as np
-from matplotlib import font_manager
 from numpy.typing import ArrayLike
 from PIL import Image, ImageDraw, ImageFont
 
@@ -128,13 +125,24 @@ def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
 PNG_COMPRESS_LEVEL = 3
 
 
+#: Elements :func:`_encode_float` converts at a time (its float64 scratch: 8 MB).
+_ENCODE_BLOCK = 1 << 20
+
+
 def _encode_float(a: np.ndarray) -> np.ndarray:
-    """[0, 1] floats -> uint8, round half up: floor(clip(x, 0, 1) * 255 + 0.5); NaN -> 0."""
-    x = np.fmax(a.astype(np.float64), 0.0)  # fmax turns NaN into 0
-    np.minimum(x, 1.0, out=x)
-    x *= 255.0
-    x += 0.5
-    return np.floor(x, out=x).astype(np.uint8)
+    """[0, 1] floats -> uint8, round half up: floor(clip(x, 0, 1) * 255 + 0.5); NaN -> 0.
+
+    In float64, a block of rows at a time, so a large image needs no float64 copy of itself.
+    """
+    out = np.empty(a.shape, np.uint8)
+    rows = max(1, _ENCODE_BLOCK // max(1, a[0].size))
+    for r in range(0, a.shape[0], rows):
+        x = np.fmax(a[r : r + rows].astype(np.float64), 0.0)  # fmax turns NaN into 0
+        np.minimum(x, 1.0, out=x)
+        x *= 255.0
+        x += 0.5
+        out[r : r + rows] = np.floor(x, out=x)
+    return out
 
 
 def _png_chunk(kind: bytes, data: bytes) -> bytes:
@@ -292,6 +300,8 @@ def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = F
         else:
             # zlib level 3: ~2x faster than the default for ~12 % larger files (measured on
             # the sushi bar's views); the bytes are still the same for the same image
+            import imageio.v3 as iio  # imported when first used: `import softrice` stays quick
+
             iio.imwrite(str(tmp), data, extension=".png", compress_level=PNG_COMPRESS_LEVEL)
 
     atomic_write(target, encode)
@@ -385,14 +395,16 @@ def _range(
 def _normalise(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """(v - lo) / (hi - lo) clipped to [0, 1]; an empty range maps v == lo to 0.5."""
     with np.errstate(invalid="ignore"):
-        if hi > lo:
-            return np.clip((v - lo) / (hi - lo), 0.0, 1.0)
+        if hi > lo:  # in place on one new array: (v - lo) / (hi - lo), clipped
+            t = np.subtract(v, lo)
+            t /= hi - lo
+            return np.clip(t, 0.0, 1.0, out=t)
         return np.where(v < lo, 0.0, np.where(v > hi, 1.0, 0.5))
 
 
 def _paint(rgb: np.ndarray, empty: np.ndarray, background: ArrayLike, name: str) -> np.ndarray:
     rgb = np.asarray(rgb, dtype=np.float32)
-    rgb[empty] = _as_colour(background, name).astype(np.float32)
+    np.copyto(rgb, _as_colour(background, name).astype(np.float32), where=empty[..., None])
     return rgb
 
 
@@ -436,14 +448,36 @@ def depth_to_grey(
     >>> depth_to_grey([0.2, 0.6, 1.0])[:, 0].astype(float).round(2).tolist()  # 1.0: empty
     [1.0, 0.0, 0.1]
     """
-    d = _as_float(depth, "depth")
-    valid = np.isfinite(d)
-    if empty is not None:
-        valid &= d != empty
-    lo, hi = _range(d, valid, lo, hi)
-    grey = 1.0 - _normalise(np.where(valid, d, lo), lo, hi)
-    rgb = np.repeat(grey[..., None], 3, axis=-1)
-    return _paint(rgb, ~valid, background, "background")
+    a = validation.real_array(depth, "depth")
+    flat = a.reshape(-1)
+    blocks = [slice(k, k + _ENCODE_BLOCK) for k in range(0, flat.size, _ENCODE_BLOCK)]
+
+    def block(b: slice) -> tuple[np.ndarray, np.ndarray]:
+        # in float64, a block at a time: a large map needs no float64 copy of itself
+        d = flat[b].astype(np.float64)
+        valid = np.isfinite(d)
+        if empty is not None:
+            valid &= d != empty
+        return d, valid
+
+    if lo is None or hi is None:  # the range of the valid depths, block by block
+        lows, highs = [], []
+        for b in blocks:
+            d, valid = block(b)
+            if valid.any():
+                lows.append(float(d.min(where=valid, initial=np.inf)))
+                highs.append(float(d.max(where=valid, initial=-np.inf)))
+        lo = (min(lows) if lows else 0.0) if lo is None else lo
+        hi = (max(highs) if highs else 1.0) if hi is None else hi
+    lo, hi = _range(np.zeros(0), np.zeros(0, bool), lo, hi)  # checks the bounds, lo <= hi
+    rgb = np.empty((flat.size, 3), np.float32)
+    colour = _as_colour(background, "background").astype(np.float32)
+    for b in blocks:
+        d, valid = block(b)
+        t = _normalise(np.where(valid, d, lo), lo, hi)
+        rgb[b] = np.subtract(1.0, t, out=t).astype(np.float32)[:, None]
+        np.copyto(rgb[b], colour, where=~valid[:, None])
+    return rgb.reshape(a.shape + (3,))
 
 
 def normals_to_rgb(normal: ArrayLike, *, background: ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
@@ -660,6 +694,8 @@ def colormap(
     nan = np.isnan(v)
     lo, hi = _range(v, ~nan, lo, hi)
     t = _normalise(np.where(nan, lo, v), lo, hi)
+    import matplotlib  # imported when first used: `import softrice` stays quick
+
     rgb = matplotlib.colormaps[COLORMAPS[name]](t)[..., :3]
     return _paint(rgb, nan, background, "background")
 
@@ -717,6 +753,8 @@ def count_to_rgb(counts: ArrayLike) -> np.ndarray:
 def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     """DejaVu Sans (shipped with matplotlib) at ``size`` pixels, drawn by Pillow."""
     try:
+        from matplotlib import font_manager  # imported when first used
+
         path = font_manager.findfont("DejaVu Sans", fallback_to_default=True)
         return ImageFont.truetype(path, size)
     except OSError:  # pragma: no cover - a matplotlib without its fonts

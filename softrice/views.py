@@ -30,13 +30,12 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
 import numpy as np
 from PIL import Image
 
@@ -58,8 +57,14 @@ __all__ = [
     "write_views",
 ]
 
-#: Petroff's ten colour-blind-accessible colours (matplotlib ``petroff10``), one per cascade.
-CASCADE_COLOURS: np.ndarray = np.array(matplotlib.color_sequences["petroff10"], np.float64)
+#: Petroff's ten colour-blind-accessible colours: matplotlib's ``petroff10`` written out, so
+#: that importing softrice needs no matplotlib (tests/test_views.py checks they are its own).
+PETROFF10 = ("#3f90da", "#ffa90e", "#bd1f01", "#94a4a2", "#832db6", "#a96b59", "#e76300",
+             "#b9ac70", "#717581", "#92dadd")  # fmt: skip
+#: One colour per cascade: :data:`PETROFF10` as RGB in [0, 1].
+CASCADE_COLOURS: np.ndarray = np.array(
+    [[int(c[k : k + 2], 16) / 255 for k in (1, 3, 5)] for c in PETROFF10], np.float64
+)
 
 #: The grey of pixels without a value in the colour-mapped views (visibility, texel density).
 NO_VALUE: tuple[float, float, float] = (0.5, 0.5, 0.5)
@@ -223,8 +228,11 @@ def _texel_density_view(frame: Frame) -> View:
 
 def _shadow_map_view(cascade) -> View:
     depth = cascade.depth if cascade.depth.ndim == 2 else cascade.depth[0]  # MSAA: sample 0
-    drawn = depth[depth != 1.0]
-    lo, hi = (float(drawn.min()), float(drawn.max())) if drawn.size else (0.0, 1.0)
+    drawn = depth != 1.0  # min and max without a copy of the drawn texels
+    lo, hi = 0.0, 1.0
+    if drawn.any():
+        lo = float(depth.min(where=drawn, initial=np.inf))
+        hi = float(depth.max(where=drawn, initial=-np.inf))
     metres = cascade.depth_range  # orthographic: window depth 0 .. 1 is 0 .. depth_range m
     return View(
         images.depth_to_grey(depth, lo=lo, hi=hi),
@@ -307,35 +315,41 @@ def frame_views(frame: Frame) -> dict[str, View]:
     >>> views["image"].caption, views["visibility"].ticks[-1]
     ('', (1.0, '1 lit'))
     """
+    return {name: build() for name, build in _view_builders(frame).items()}
+
+
+def _view_builders(frame: Frame) -> dict[str, Callable[[], View]]:
+    """:func:`frame_views`'s entries, each as a function that builds its view when called
+    (``write_views`` keeps only the views being written in memory)."""
     g = frame.gbuffer
-    views = {
-        "image": View(display_image(frame)),
-        "depth": _depth_view(frame),
-        "view_depth": _view_depth_view(frame),
-        "normal": _normal_view(frame),
-        "albedo": _plain(
+    builders = {
+        "image": lambda: View(display_image(frame)),
+        "depth": lambda: _depth_view(frame),
+        "view_depth": lambda: _view_depth_view(frame),
+        "normal": lambda: _normal_view(frame),
+        "albedo": lambda: _plain(
             frame, images.albedo_to_rgb(g.albedo), "albedo: the surface colour (sRGB)"
         ),
-        "triangle": _plain(
+        "triangle": lambda: _plain(
             frame,
             images.ids_to_rgb(g.triangle),
             "triangle: the visibility buffer's triangle id, a hashed colour each",
         ),
-        "mesh": _plain(
+        "mesh": lambda: _plain(
             frame,
             images.ids_to_rgb(g.mesh),
             "mesh: which mesh each pixel shows, a hashed colour each",
         ),
-        "visibility": _visibility_view(frame),
-        "obscurance": _obscurance_view(frame),
+        "visibility": lambda: _visibility_view(frame),
+        "obscurance": lambda: _obscurance_view(frame),
     }
     if frame.shadows is not None and frame.shadows.cascades:
-        views["cascade"] = _cascade_view(frame)
-        views["texel_density"] = _texel_density_view(frame)
+        builders["cascade"] = lambda: _cascade_view(frame)
+        builders["texel_density"] = lambda: _texel_density_view(frame)
         for c in frame.shadows.cascades:
             if c.depth is not None:
-                views[f"shadow_map_{c.index}"] = _shadow_map_view(c)
-    return views
+                builders[f"shadow_map_{c.index}"] = lambda c=c: _shadow_map_view(c)
+    return builders
 
 
 # --------------------------------------------------------------------------------------------
@@ -349,9 +363,12 @@ def _fit(image: np.ndarray, width: int, height: int) -> np.ndarray:
     if scale >= 1.0:
         return image
     size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    channels = [np.ascontiguousarray(image[..., c], dtype=np.float32) for c in range(3)]
-    return np.stack([np.asarray(Image.fromarray(c).resize(size, Image.Resampling.BOX))
-                     for c in channels], axis=-1)  # fmt: skip
+
+    def channel(c: int) -> np.ndarray:  # one channel at a time: one float copy at a time
+        plane = Image.fromarray(np.ascontiguousarray(image[..., c], dtype=np.float32))
+        return np.asarray(plane.resize(size, Image.Resampling.BOX))
+
+    return np.stack([channel(c) for c in range(3)], axis=-1)
 
 
 def keyed(view: View, width: int | None = None, height: int | None = None) -> np.ndarray:
@@ -379,17 +396,31 @@ def keyed(view: View, width: int | None = None, height: int | None = None) -> np
     >>> out.shape[1], out.shape[0] > 10, bool((out[:10] == 0).all())
     (300, True, True)
     """
+    return _keyed(view, width, height)
+
+
+def _keyed(
+    view: View,
+    width: int | None = None,
+    height: int | None = None,
+    encode: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> np.ndarray:
+    """:func:`keyed`; with ``encode`` (``images._encode_float``) the image and the key are
+    encoded apart and placed in a uint8 array: the same pixels as ``encode(keyed(...))``
+    without a float copy of the whole picture."""
     w = view.image.shape[1] if width is None else width
     h = view.image.shape[0] if height is None else height
     image = _fit(view.image, w, h)
+    dtype = np.float32 if encode is None else np.uint8
+    encode = encode or (lambda x: x)
     if not view.caption:
-        return image
+        return encode(image)
     key_w = max(w, image.shape[1], MIN_KEY_WIDTH)
     key = images.legend(key_w, view.caption, ramp=view.ramp, ticks=view.ticks,
                         swatches=view.swatches)  # fmt: skip
-    out = np.zeros((image.shape[0] + key.shape[0], key_w, 3), np.float32)
-    out[: image.shape[0], : image.shape[1]] = image
-    out[image.shape[0] :] = key
+    out = np.zeros((image.shape[0] + key.shape[0], key_w, 3), dtype)
+    out[: image.shape[0], : image.shape[1]] = encode(image)
+    out[image.shape[0] :] = encode(key)
     return out
 
 
@@ -441,19 +472,28 @@ def contact_sheet(views: Mapping[str, View], tile: tuple[int, int], columns: int
     >>> contact_sheet(views, (40, 20)).shape[1] >= 40
     True
     """
+    return _sheet([_card(name, view, tile) for name, view in views.items()], columns)
+
+
+def _card(name: str, view: View, tile: tuple[int, int]) -> np.ndarray:
+    """One tile of the contact sheet: ``view`` scaled into the ``tile`` box, centred, keyed."""
     width, height = tile
-    tiles = []
-    for name, view in views.items():
-        image = _fit(view.image, width, height)
-        centred = np.zeros((image.shape[0], max(width, image.shape[1]), 3), np.float32)
-        x0 = (centred.shape[1] - image.shape[1]) // 2
-        centred[:, x0 : x0 + image.shape[1]] = image
-        caption = view.caption or f"{name}: the shaded frame"
-        tiles.append(keyed(View(centred, caption, view.ramp, view.ticks, view.swatches)))
+    image = _fit(view.image, width, height)
+    centred = np.zeros((image.shape[0], max(width, image.shape[1]), 3), np.float32)
+    x0 = (centred.shape[1] - image.shape[1]) // 2
+    centred[:, x0 : x0 + image.shape[1]] = image
+    caption = view.caption or f"{name}: the shaded frame"
+    return keyed(View(centred, caption, view.ramp, view.ticks, view.swatches))
+
+
+def _sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
+    """The keyed tiles (:func:`_card`) on a grid, each padded to the tallest and widest;
+    ``tiles`` is emptied on the way (each tile dropped once it is padded)."""
     tile_h = max(t.shape[0] for t in tiles)
     tile_w = max(t.shape[1] for t in tiles)
     cards = []
-    for t in tiles:
+    while tiles:
+        t = tiles.pop(0)
         card = np.zeros((tile_h, tile_w, 3), np.float32)
         card[: t.shape[0], : t.shape[1]] = t
         cards.append(card)
@@ -484,15 +524,19 @@ def write_views(frame: Frame, out: Path) -> list[Path]:
     >>> paths[0].name, paths[-1].name
     ('image.png', 'contact_sheet.png')
     """
-    views = frame_views(frame)
+    builders = _view_builders(frame)
     tile = tile_size(*frame.gbuffer.shape[::-1])
 
-    def write(name: str) -> Path:
-        image = contact_sheet(views, tile) if name == "contact_sheet" else keyed(views[name])
-        return images.write_png(out / f"{name}.png", image)
+    def write(name: str) -> tuple[Path, np.ndarray]:
+        view = builders[name]()  # built here and dropped after: two views in memory at most
+        png = _keyed(view, encode=images._encode_float)  # uint8: no float copy of it all
+        return images.write_png(out / f"{name}.png", png), _card(name, view, tile)
 
     # Drawing keys, scaling tiles and zlib release the GIL for most of their time: one thread
-    # per core draws and writes the files, the contact sheet (the largest job) first.
+    # per core builds, draws and writes the views, the largest (the shadow maps) first.
+    order = sorted(builders, key=lambda name: not name.startswith("shadow_map"))
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        sheet, *files = pool.map(write, ["contact_sheet", *views])
-    return [*files, sheet]
+        done = dict(zip(order, pool.map(write, order), strict=True))
+    paths = [done[n][0] for n in builders]
+    tiles = [done.pop(n)[1] for n in builders]
+    return [*paths, images.write_png(out / "contact_sheet.png", _sheet(tiles))]

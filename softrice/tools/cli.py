@@ -39,6 +39,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
+from numba.core import event
+
 from softrice.settings import (
     BIAS_OPTIONS,
     CLI_PRESET,
@@ -370,8 +372,57 @@ def _silent(message: str) -> None:
     pass
 
 
+#: Seconds the first ``softrice render`` spends compiling on an empty Numba cache (the
+#: "cold" row of ``python benchmarks/startup.py``, 2-core Xeon VM; benchmarks/RESULTS.md).
+FIRST_COMPILE_S = 35
+
+
+class CompileNotice(event.Listener):
+    """Prints one line on ``stream`` when Numba starts compiling a kernel (an empty or
+    stale cache, e.g. the first run after installing): what is happening and for how long.
+
+    Use as a context manager around the work; a cached run prints nothing. It listens to
+    Numba's ``numba:compile`` event, which fires only when a kernel is not in the cache.
+    """
+
+    def __init__(self, stream: TextIO | None = None, seconds: float = FIRST_COMPILE_S):
+        self.stream = stream
+        self.seconds = seconds
+        self.shown = False
+
+    def __enter__(self) -> CompileNotice:
+        event.register("numba:compile", self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        event.unregister("numba:compile", self)
+
+    def on_start(self, ev: event.Event) -> None:
+        if not self.shown:
+            self.shown = True
+            print(f"softrice: compiling the Numba kernels for the first run (about "
+                  f"{self.seconds:.0f} s on two cores; cached for the next runs)",
+                  file=self.stream or sys.stderr, flush=True)  # fmt: skip
+
+    def on_end(self, ev: event.Event) -> None:
+        pass
+
+
 # ---------------------------------------------------------------------------------------------
 # render
+
+
+def release_free_memory() -> bool:
+    """Hand the heap's free pages back to the OS (glibc's ``malloc_trim``): the temporaries
+    of the render's stages, freed but kept by the allocator, then do not add to the peak of
+    writing the PNGs (~60 MB of the default render, ``python benchmarks/startup.py``). False
+    where there is no glibc."""
+    import ctypes
+
+    try:
+        return bool(ctypes.CDLL("libc.so.6").malloc_trim(0))
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
+        return False
 
 
 def _load(scene: str, seed: int):
@@ -528,6 +579,7 @@ def render_command(args: argparse.Namespace, progress: Progress | None = None) -
     else:
         frame = sr.render(scene, args.width, args.height, progress=say, **kwargs)
     say(f"writing PNGs to {args.out}")
+    release_free_memory()
     try:
         paths = save(frame, args.out, clip)
     except OSError as e:
@@ -628,7 +680,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "render":
             progress = None if args.quiet else Progress()
             try:
-                return render_command(args, progress)
+                if args.quiet:
+                    return render_command(args, progress)
+                with CompileNotice():
+                    return render_command(args, progress)
             finally:
                 if progress is not None:
                     progress.close()
