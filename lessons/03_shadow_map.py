@@ -126,3 +126,34 @@ for name, kw in filters.items():
     f = sr.render(scene, L.width, L.height, cascades=1, shadow_size=size // 2, **kw)
     zoom[name] = crop(f.visibility, centre, (L.height // 4, L.width // 4))
 L.show(grid(zoom, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "pcf")
+
+# %% [markdown]
+# ## Step 5 — The receiver's own plane, bilinear taps, a radius in metres
+#
+# A wide kernel reaches texels far from the pixel, where the surface's depth has moved on:
+# the slope bias must grow with the reach, and then the contact shadows of thin casters go
+# (peter panning). The receiver-plane depth bias (Isidoro, *Shadow mapping: GPU-based tips
+# and techniques*, GDC 2006) compares each tap against the receiver's tangent plane at the
+# texel it reads, so it needs no slope bias: on the sushi bar (4 cascades, truth
+# ray-traced; leaks counted away from the true shadow edges) it ends most of the leaks
+# under plates and cups (at 640 x 360 and 512²: from 4.9 % of the shadowed pixels to 0.4 %).
+# Bilinear taps smooth the edge a little more; a radius in metres (`radius_m`) gives the
+# penumbra one width in every cascade instead of one width in texels.
+
+# %%
+bar = sr.builtin_scene("sushi-bar")
+f = sr.render(bar, L.width, L.height, cascades=4, shadow_size=size, shadow_filter="hard")
+bar_truth = reference.ray_traced_visibility(bar, f.gbuffer)
+facing = reference.lit_facing_mask(f.gbuffer, bar.light)
+plane = Bias(0.0, 0.0, 0.25, receiver_plane=True)  # no constant, no slope bias
+options = {"constant + slope (default)": dict(bias=Bias()), "receiver plane": dict(bias=plane),
+           "plane + bilinear taps": dict(bias=plane, tap="bilinear"),
+           "radius 2 cm (in metres)": dict(radius_m=0.02)}  # fmt: skip
+scores, shown = {}, {}
+for name, kw in options.items():
+    v = cascade_visibility(f.gbuffer, f.shadows, bar.light.direction, "pcf", radius=1.5, **kw)
+    scores[name] = (reference.visibility_disagreement(v, bar_truth, mask=facing),
+                    reference.light_leak(v, bar_truth, edge_radius=2, mask=facing))  # fmt: skip
+    L.say(f"{name:28s} wrong {100 * scores[name][0]:5.2f} %, leaks {100 * scores[name][1]:5.2f} %")
+    shown[f"{name}: leaks {100 * scores[name][1]:.1f} %"] = v
+L.show(grid(shown, columns=2, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "plane_bias")
