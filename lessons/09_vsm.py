@@ -9,14 +9,15 @@
 # under the table.
 
 # %%
+import matplotlib.pyplot as plt
 import numpy as np
-from _figures import chart, grid
+from _figures import chart, finish, grid
 from _runtime import start
 from _shared import footprint, overlapping_casters
 
 import softrice as sr
 from softrice import reference
-from softrice.shadows import filtering, vsm
+from softrice.shadows import evsm, filtering, vsm
 from softrice.views import display_image
 
 L = start("09_vsm", width=640, height=360)
@@ -102,3 +103,42 @@ for amount in (0.0, 0.2, 0.4):
     leak_a = reference.light_leak(f.visibility, truth, threshold=0.02, mask=deep)
     shown[f"amount {amount:g}: {100 * leak_a:.1f} % leak"] = f.visibility
 L.show(grid(shown, cmap="gray", vmin=0, vmax=1), "reduction")
+
+# %% [markdown]
+# ## Step 5 — A warp instead of a threshold: EVSM
+#
+# Exponential variance shadow maps (Lauritzen & McCool, *Layered variance shadow maps*, GI
+# 2008) bound the moments of $e^{c z}$ instead of $z$: the warp stretches the gap between
+# the occluder and a receiver just behind it, so Chebyshev's bound tightens there. Two
+# texels: half at depth 0.3 and half at 0.6, a receiver at 0.62 (the classic leak: VSM lets
+# 44 % of the light through, EVSM2 1.2 %); and 99 % at 0.2 with 1 % of far ground at 0.8,
+# a receiver at 0.6: the positive warp's mean is dominated by the far 1 % and EVSM2 lights
+# it fully, the negative warp $-e^{-c' z}$ of EVSM4 keeps it dark (0.010).
+# The chart: the visibility each bound gives at every receiver depth $z_f$.
+
+# %%
+texels = {"half 0.3, half 0.6": ([0.3, 0.6], [0.5, 0.5]), "99 % 0.2, 1 % 0.8": ([0.2, 0.8],
+          [0.99, 0.01])}  # fmt: skip
+
+
+def bounds(b2, b4, t):
+    """VSM's, EVSM2's and EVSM4's visibility at receiver depths ``t`` (no variance floor)."""
+    return {"VSM": vsm.chebyshev(b2, t, 0.0),
+            "EVSM2": evsm.evsm_visibility(b4[:2], t, min_variance=0.0),
+            "EVSM4": evsm.evsm_visibility(b4, t, min_variance=0.0)}  # fmt: skip
+
+
+z_f, at_receiver = np.linspace(0.0, 1.0, 401), {}
+fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.2), dpi=100, sharey=True)
+for ax, (name, (z, w)), at in zip(axes, texels.items(), (0.62, 0.6), strict=True):
+    z, w = np.array(z), np.array(w)
+    b2, b4 = w @ vsm.moments(z, np.float64), w @ evsm.moments(z, dtype=np.float64)
+    at_receiver[name] = {k: float(v) for k, v in bounds(b2, b4, at).items()}
+    L.say(f"{name}, receiver at {at}: "
+          + ", ".join(f"{k} {v:.3f}" for k, v in at_receiver[name].items()))  # fmt: skip
+    for k, v in bounds(b2, b4, z_f).items():
+        ax.plot(z_f, v, label=k)
+    ax.axvline(at, color="0.5", linestyle=":", label=f"receiver {at}")
+    ax.set(title=f"texel: {name}", xlabel="receiver depth z_f", ylabel="visibility bound")
+    ax.legend(fontsize=8)
+L.show(finish(fig), "evsm")
