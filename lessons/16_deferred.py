@@ -8,17 +8,21 @@
 # $$c = \rho \left( a\, s\, (1 - o) + E \max(0, n \cdot l)\, v \right)$$
 #
 # with albedo $\rho$, ambient $a$ and sky colour $s$, obscurance $o$, the sun's radiance
-# $E$, and visibility $v$. Where the time goes is `softrice render --timings` and
+# $E$, and visibility $v$. The obscurance $o$ is the occupied share of the half ball above
+# the surface (0 on open ground, step 4), and the defaults are ambient $a = 0.5$ and an
+# exposure of 0.8. Where the time goes is `softrice render --timings` and
 # [benchmarks/RESULTS.md](../benchmarks/RESULTS.md).
 
 # %%
 import numpy as np
-from _figures import grid
+from _figures import crop, grid
 from _runtime import start
 
 import softrice as sr
 from softrice import images
 from softrice.deferred import shade, to_display
+from softrice.obscurance.hemisphere import hemisphere_remap
+from softrice.obscurance.mbvo import mbvo
 from softrice.views import cascade_to_rgb, display_image
 
 L = start("16_deferred", width=640, height=360)
@@ -48,7 +52,7 @@ L.show(grid(shown, columns=3, cmap="gray"), "buffers")
 # the sky term is dimmed by the obscurance, the sun's term by $n \cdot l$ and the shadow.
 
 # %%
-ambient = float(frame.settings.get("ambient", 0.25))
+ambient, exposure = frame.settings["ambient"], frame.settings["exposure"]
 n_dot_l = np.clip(g.normal.astype(np.float64) @ np.asarray(light.to_light), 0.0, None)
 sun = np.asarray(light.color, np.float64) * light.intensity
 sky = ambient * (1.0 - frame.obscurance.astype(np.float64))
@@ -58,7 +62,7 @@ m = g.mask
 L.say(f"max |formula - frame.image| = {np.abs(by_hand[m] - frame.image[m]).max():.1e}")
 shown = {"sky term a (1 - o)": sky, "sun term max(0, n.l) v": direct,
          "albedo": images.albedo_to_rgb(g.albedo),
-         "formula, by hand": to_display(by_hand.astype(np.float32), background=images.BACKGROUND),
+         "formula, by hand": to_display(by_hand.astype(np.float32), exposure, images.BACKGROUND),
          "frame.image": display_image(frame)}  # fmt: skip
 L.show(grid(shown, columns=3, cmap="gray", vmin=0, vmax=1), "terms")
 
@@ -84,5 +88,65 @@ for where, mask in {"in shadow": shadowed, "in the sun": lit}.items():
         1 - luminance["shadows + obscurance"][mask].mean() / luminance["shadows only"][mask].mean()
     )
     L.say(f"obscurance takes {100 * loss:.1f} % of the brightness {where}")
-pictures = {k: to_display(c, background=images.BACKGROUND) for k, c in shaded.items()}
+pictures = {k: to_display(c, exposure, images.BACKGROUND) for k, c in shaded.items()}
 L.show(grid(pictures, columns=2), "on_off", key=True)
+
+# %% [markdown]
+# ## Step 4 — Which half of the sphere
+#
+# The talk's sphere is centred on the surface, so open ground has half of it below and gets
+# $o = 1/2$: obscurance then mostly dims the whole image. Counting only the half ball above
+# the tangent plane (the hemisphere of Zhukov, Iones & Kronin's *obscurances*, 1998, and of
+# screen-space AO since) is $o_h = \mathrm{clip}(2o - 1, 0, 1)$ when the solid below is thick
+# (`obscurance.hemisphere`, `render`'s default). Left: the talk (sphere, ambient 0.25,
+# exposure 1); right: the default (half ball, ambient 0.5, exposure 0.8); below, the same
+# without obscurance, cropped on the stools. In the left column the two pictures differ mostly in
+# brightness; in the right one the darkening sits around the stools' feet and in the
+# creases. We print how much obscurance changes the luma at contact pixels ($o_h > 0.2$)
+# against the image's mean change. With contacts from a ray-traced truth (320 x 180,
+# `benchmarks/obscurance_contact.py --part image`) it is 1.8 times with the sphere, 3.0
+# with the half ball.
+
+# %%
+o_sphere = mbvo(g.view_depth, frame.settings["obscurance_radius"], scene.camera.fov_y)
+o_half = hemisphere_remap(o_sphere)  # = frame.obscurance
+L.say(f"open ground (median o): sphere {np.nanmedian(o_sphere):.2f}, half ball "
+      f"{np.nanmedian(o_half):.2f}")  # fmt: skip
+talk = {"with": (o_sphere, 0.25, 1.0), "without": (None, 0.125, 1.0)}  # same open-ground light
+ours = {"with": (o_half, ambient, exposure), "without": (None, ambient, exposure)}
+sheet, ratio, contact = {}, {}, m & (np.nan_to_num(o_half) > 0.2)
+stools = (int(0.75 * L.height), int(0.78 * L.width))
+for name, rows in (("sphere (talk)", talk), ("half ball (default)", ours)):
+    luma = {}
+    for k, (o, a, e) in rows.items():
+        rgb = to_display(shade(g, light, frame.visibility, o, ambient=a), e, images.BACKGROUND)
+        luma[k] = rgb @ [0.2126, 0.7152, 0.0722]
+        sheet[f"{name}, {k} obscurance"] = crop(rgb, stools, (L.height // 2, L.width // 3))
+    change = np.abs(luma["with"] - luma["without"])
+    ratio[name] = change[contact].mean() / change[m].mean()
+    L.say(f"{name}: |luma change| at contacts {change[contact].mean():.4f}, "
+          f"{ratio[name]:.1f} x the image's mean")  # fmt: skip
+order = [k for k in sheet if "with " in k] + [k for k in sheet if "without" in k]
+L.show(grid({k: sheet[k] for k in order}, columns=2), "half_ball")
+
+# %% [markdown]
+# ## Step 5 — Anti-aliased edges (MSAA)
+#
+# `samples=4` rasterizes coverage at 4 points per pixel (the rotated grid of lesson 01's
+# rasterizer) but shades each triangle once per pixel, then box-resolves: an edge pixel
+# blends the surfaces in steps of 1/4. Only geometric edges soften; the shadow edge stays a
+# staircase, since shading (and its one shadow lookup) is per pixel: filtering the shadow
+# map (lessons 03, 09-11) is what smooths it. The cost is a second raster pass plus shading
+# the edge fragments: 1.10-1.28 x the frame time at 1280 x 720 (`benchmarks/antialias.py`).
+
+# %%
+kw = dict(partition="sdsm", cascades=2, shadow_size=256 if L.small else 1024)
+aliased = sr.render(scene, L.width, L.height, samples=1, **kw)
+resolved = sr.render(scene, L.width, L.height, samples=4, **kw)
+edge = (resolved.raster.triangle != aliased.gbuffer.triangle[None]).any(axis=0)
+L.say(f"edge pixels (a sample sees another triangle): {edge.sum()} of {edge.size} "
+      f"({100 * edge.mean():.1f} %)")  # fmt: skip
+centre = (int(0.6 * L.height), int(0.64 * L.width))  # a stool's rim against the floor
+crops = {f"{name}, enlarged": crop(display_image(f), centre, (L.height // 12, L.width // 13))
+         for name, f in (("1 sample", aliased), ("4 samples, resolved", resolved))}  # fmt: skip
+L.show(grid(crops), "msaa")

@@ -24,6 +24,7 @@ import pytest
 
 import softrice as sr
 from softrice import transforms
+from softrice.shadows import evsm
 
 LESSONS = Path(__file__).resolve().parent.parent / "lessons"
 LESSON_FILES = sorted(LESSONS.glob("[0-9][0-9]_*.py"))
@@ -193,6 +194,8 @@ def test_03_hand_comparison_is_softrices_and_the_default_bias_removes_acne():
     truth = sr.reference.ray_traced_visibility(g["grazing"], default.gbuffer)
     acne = sr.reference.visibility_disagreement(no_bias.visibility, truth)
     assert acne > 0.2 and sr.reference.visibility_disagreement(default.visibility, truth) < 0.05
+    wrong, leak = zip(*g["scores"].values(), strict=True)  # default, plane, bilinear, metres
+    assert leak[1] < leak[0] / 2 and leak[2] <= leak[1] + 0.01  # the receiver plane leaks less
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,6 +238,8 @@ def test_05_hand_splits_are_softrices_and_stabilize_stops_the_shimmer():
 
 
 def test_06_hand_level_one_and_boxes_are_softrices_and_sdsm_beats_pssm():
+    from softrice.shadows import splits
+
     g = notebook("06_sdsm_reduction")
     lib = g["levels"][1].min
     h, w = g["level1"].shape
@@ -249,6 +254,13 @@ def test_06_hand_level_one_and_boxes_are_softrices_and_sdsm_beats_pssm():
             np.testing.assert_allclose(hi[k], mine.max(0))
     medians = [float(k.split("median ")[1].split(" ")[0]) for k in g["shown"]]
     assert medians[1] > 5 * medians[0]  # SDSM gives many more texels per pixel than PSSM
+    x, cost = np.log(g["z"]), g["cost"]  # the k-means objective: within-cluster squares
+    for name, s in g["schemes"].items():
+        part = splits.partition_index(g["z"], s)
+        assert part.min() == 0  # every sample in a cascade
+        mine = sum(x[part == k].var() * (part == k).sum() for k in np.unique(part))
+        assert abs(cost[name] - mine) < 1e-6 * mine
+    assert cost["kmeans"] < 0.75 * cost["log"] and cost["kmeans"] <= cost["adaptive"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -269,6 +281,8 @@ def test_07_sdsm_boxes_hold_their_samples_and_are_smaller_than_pssms():
     assert len(ratio) and np.all(ratio < 1.0)
     kept = g["series"]
     assert sum(kept["SDSM"]) < sum(kept["PSSM"])
+    square, rectangular = g["fill"]["sdsm"], g["fill"]["sdsm, rectangular"]
+    assert np.all(rectangular > 0.85) and np.all(rectangular > square)  # the box fills the map
 
 
 # ---------------------------------------------------------------------------------------------
@@ -303,6 +317,12 @@ def test_09_hand_bound_is_vsm_chebyshev_bounds_the_truth_and_light_leaks():
     np.testing.assert_allclose(g["weights"] @ g["depths"], g["mu"][g["i"], g["j"]], atol=1e-6)
     assert abs(g["truth_curve"][-1]) < 1e-12 and g["library"][-1] > 0.2  # behind both: leaks
     assert g["leak"] > 0.02
+    two, far = g["at_receiver"].values()  # EVSM's two texels, by the formulas
+    mean, var = 0.45, 0.5 * (0.3**2 + 0.6**2) - 0.45**2
+    assert abs(two["VSM"] - var / (var + (0.62 - mean) ** 2)) < 1e-12
+    b = np.array([0.5, 0.5]) @ evsm.moments(np.array([0.3, 0.6]), dtype=np.float64)
+    assert two["EVSM2"] == float(evsm.evsm_visibility(b[:2], 0.62, min_variance=0.0)) < 0.05
+    assert far["EVSM2"] == 1.0 and far["EVSM4"] < 0.05  # the negative warp catches the far 1 %
 
 
 # ---------------------------------------------------------------------------------------------
@@ -326,6 +346,9 @@ def test_10_hand_solves_are_hamburger_and_msm_leaks_less_than_vsm():
         k.split(":")[0]: float(k.split(": ")[1].split(" %")[0]) for k in g["shown"] if ":" in k
     }
     assert leaks["MSM"] < leaks["VSM"]
+    bar = g["leaks"]  # the sushi bar, every filterable map
+    assert bar["msm"] < bar["vsm"] and bar["evsm4"] < bar["evsm2"]
+    assert bar["msm, bleeding 0.2"] <= bar["msm"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -338,6 +361,10 @@ def test_11_the_msaa_resolve_is_the_mean_of_the_samples_moments_and_blur_softens
     assert g["c"].depth.shape[0] == 8  # the last render: 8 samples per texel
     soft = [float(k.split(": ")[1].split(" %")[0]) for k in g["shown"]]
     assert min(soft[1:]) > soft[0]  # any blur gives a softer edge than none
+    plain, blended, band = g["seams"][0.0].visibility, g["seams"][0.2].visibility, g["band"]
+    m = g["seams"][0.0].gbuffer.mask
+    np.testing.assert_array_equal(blended[m & ~band], plain[m & ~band])  # same outside the band
+    assert band.any() and np.any(blended[band] != plain[band])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -424,3 +451,9 @@ def test_16_formula_is_the_renderers_terms_switch_off_and_obscurance_matters_in_
     loss = {k: 1 - lum["shadows + obscurance"][w].mean() / lum["shadows only"][w].mean()
             for k, w in (("shadow", shadowed), ("sun", lit))}  # fmt: skip
     assert loss["shadow"] > 2 * loss["sun"] > 0
+    np.testing.assert_allclose(g["o_half"], frame.obscurance, atol=1e-6)  # the render's remap
+    assert abs(np.nanmedian(g["o_sphere"][m]) - 0.5) < 0.05 and np.nanmedian(g["o_half"][m]) == 0
+    assert g["ratio"]["half ball (default)"] > g["ratio"]["sphere (talk)"]
+    assert 0 < g["edge"].mean() < 0.5  # MSAA: only edge pixels see a second triangle
+    inner = ~g["edge"] & m
+    np.testing.assert_array_equal(g["resolved"].image[inner], g["aliased"].image[inner])
