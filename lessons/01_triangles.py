@@ -14,7 +14,7 @@ from _figures import finish, panels, pixels, polygon
 from _runtime import start
 
 import softrice as sr
-from softrice.raster import SUBPIXEL
+from softrice.raster import SAMPLE_POSITIONS, SUBPIXEL
 from softrice.transforms import window_to_clip
 
 L = start("01_triangles", width=16, height=12, small=(12, 9))
@@ -44,7 +44,12 @@ col, row = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
 
 
 def edge(a, b):
-    return (b[0] - a[0]) * (row - a[1]) - (b[1] - a[1]) * (col - a[0])
+    return edge_at(a, b, 0.0, 0.0)
+
+
+def edge_at(a, b, dx, dy):
+    """E_ab at every pixel's centre moved by (dx, dy) pixels."""
+    return (b[0] - a[0]) * (row + dy - a[1]) - (b[1] - a[1]) * (col + dx - a[0])
 
 
 E = [edge(tri[(k + 1) % 3], tri[(k + 2) % 3]) for k in range(3)]
@@ -133,3 +138,27 @@ pixels(axes[0], np.where(r.triangle >= 0, r.depth, np.nan), "viridis", title="wi
 pixels(axes[1], r.triangle, "tab10", -1, 9, "nearest triangle per pixel")
 plt.colorbar(axes[0].images[0], ax=axes[0], shrink=0.8)
 L.show(finish(fig), "z_buffer")
+
+# %% [markdown]
+# ## Step 5 — Multisampling: four coverage samples per pixel
+#
+# With `samples=4` coverage is tested at four points of each pixel instead of its centre
+# (Direct3D's rotated grid, `raster.SAMPLE_POSITIONS`, in 1/16 pixel), with the same edge
+# functions and the same top-left rule. The share of covered samples, in steps of 1/4, is
+# how much of an edge pixel the triangle gets when the shaded colours are averaged (the
+# *resolve*, lesson 16's last step); only pixels on an edge are partly covered.
+
+# %%
+offsets16 = np.array(SAMPLE_POSITIONS[4]) / 16.0  # (dx, dy) from the pixel centre
+msaa = coverage(tri, samples=4)  # (4, H, W) counts
+msaa_by_hand = [np.all(np.stack([edge_at(tri[(k + 1) % 3], tri[(k + 2) % 3], dx, dy)
+                                 for k in range(3)]) >= 0, 0) for dx, dy in offsets16]  # fmt: skip
+share = msaa.mean(axis=0)
+L.say(f"edge pixels (0 < share < 1): {int(((share > 0) & (share < 1)).sum())} of "
+      f"{int((share > 0).sum())} touched")  # fmt: skip
+fig, axes = panels(1, (H, W))
+pixels(axes[0], share, "gray", 0, 1, "share of the 4 samples covered")
+for (dx, dy), covered in zip(offsets16, msaa, strict=True):
+    axes[0].scatter((col + dx)[covered > 0], (row + dy)[covered > 0], s=4, c="tab:orange")
+polygon(axes[0], tri, "tab:orange")
+L.show(finish(fig), "msaa_coverage")
