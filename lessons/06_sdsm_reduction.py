@@ -102,3 +102,26 @@ for partition in ("pssm", "sdsm"):
     shown[f"{partition.upper()}: median {median:.2g} texels / pixel"] = cascade_to_rgb(f.cascade)
     L.say(f"{partition}: splits {np.round(f.shadows.splits, 2)}, median {median:.3g} texels/px")
 L.show(grid(shown), "sdsm_vs_pssm")
+
+# %% [markdown]
+# ## Step 5 — K-means of log depth
+#
+# The SDSM paper also clusters the samples: k-means on $x = \log z$, minimising
+# $\sum (x - \mu_{c(x)})^2$ with one cluster a cascade (`splits.sdsm_kmeans_splits`,
+# `splits="kmeans"`). On the sushi bar it puts its splits where the pixels crowd, the first
+# metres, and halves the objective of the log splits (17 434 against 35 898 at 640 x 360).
+# The objective is about pixels, not the far cascade's depth ratio (25 for k-means, 4.3 for
+# log), and the ray-traced truths prefer the log splits here: pixel-area RMSE 0.137 against
+# 0.124 at 4 x 1024² (docs/techniques.md).
+
+# %%
+z = depth[np.isfinite(depth)]
+schemes = {"log": sdsm, "adaptive": adaptive, "kmeans": splits.sdsm_kmeans_splits(z, m).splits}
+cost, by_scheme = {}, {}
+for name, s in schemes.items():
+    cost[name] = splits.kmeans_cost(np.log(z), splits.partition_index(z, s))
+    L.say(f"{name:8s} splits {np.round(s, 2)} m, k-means objective {cost[name]:,.0f}, "
+          f"last ratio {s[-1] / s[-2]:.1f}")  # fmt: skip
+    cascade = cascade_to_rgb(splits.partition_index(depth, s))
+    by_scheme[f"{name}: objective {cost[name]:,.0f}"] = cascade
+L.show(grid(by_scheme), "kmeans")
