@@ -14,7 +14,8 @@ from _figures import boxes, chart, finish, grid
 from _runtime import start
 
 import softrice as sr
-from softrice import reference
+from softrice import images, reference
+from softrice.shadows.cascades import fill_fraction
 from softrice.shadows.lightspace import to_light_space
 from softrice.views import CASCADE_COLOURS, cascade_to_rgb
 
@@ -101,3 +102,27 @@ for name, f in frames.items():
     shown[f"{name.upper()}: {100 * wrong:.2f} % of pixels wrong"] = f.visibility
     L.say(f"{name}: disagrees with the truth on {100 * wrong:.2f} % of pixels")
 L.show(grid(shown, cmap="gray"), "visibility")
+
+# %% [markdown]
+# ## Step 5 — Square or rectangular texels
+#
+# SDSM's tight box is rarely square. With `texel_shape="square"` (the default) it is padded
+# to a square, so texels are square in world space but part of the map covers nothing a
+# pixel reads; `"rectangular"` stretches the map over the box itself, with texels longer
+# one way than the other (the biases use the longer edge). `cascades.fill_fraction` is the
+# share of each map the box of samples covers: at 4 x 1024² on the sushi bar, 41, 75, 39
+# and 29 % square against 98.8 % rectangular (what is left is the 3-texel filter margin).
+# Below: cascade 0's map both ways (white = near the sun).
+
+# %%
+frames["sdsm, rectangular"] = sr.render(scene, L.width, L.height, partition="sdsm", cascades=m,
+                                        shadow_size=size, shadow_filter="hard",
+                                        texel_shape="rectangular")  # fmt: skip
+fill, shown = {}, {}
+for name in ("sdsm", "sdsm, rectangular"):
+    f = frames[name]
+    fill[name] = fill_fraction(f.gbuffer, f.shadows)
+    L.say(f"{name:18s} map fill per cascade: {np.round(100 * fill[name], 1)} %")
+    depth0 = f.shadows.cascades[0].depth
+    shown[f"{name}: cascade 0 fills {100 * fill[name][0]:.0f} %"] = images.depth_to_grey(depth0)
+L.show(grid(shown), "texel_shape")
