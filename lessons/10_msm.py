@@ -102,3 +102,34 @@ for technique in ("vsm", "msm"):
     L.say(f"{technique}: {100 * leak:.1f} % of deep-shadow pixels get more than 2 % light")
     shown[f"{technique.upper()}: {100 * leak:.1f} % leak"] = f.visibility
 L.show(grid(shown, cmap="gray", vmin=0, vmax=1), "vsm_vs_msm")
+
+# %% [markdown]
+# ## Step 4 — Every filterable map on the sushi bar
+#
+# The same frame (SDSM, 2 cascades of 512², blur 1 texel) with each moment map: VSM
+# (lesson 09), EVSM2/EVSM4 (lesson 09's last step), MSM, MSM with the light-bleeding
+# reduction (`msm_bleeding=0.2`: lesson 09's rescale on MSM's visibility, as Peters & Klein
+# suggest), and MSM with the Hausdorff bound (`msm_bound="hausdorff"`: the
+# moments of a distribution on [0, 1], not on the whole line; it differs where the support
+# leaves [0, 1]). Each title is the share of truly shadowed pixels (2 px or more from a
+# true edge) that the map lights. At 640 x 360: VSM 10.2 %, EVSM2 14.6 % (its blurred
+# leak, benchmarks/RESULTS.md), EVSM4 8.8 %, MSM 6.7 %, MSM with the reduction 4.1 % (and
+# darker penumbrae), Hausdorff 6.5 %: four moments leak least.
+
+# %%
+bar = sr.builtin_scene("sushi-bar")
+kw = dict(partition="sdsm", cascades=2, shadow_size=128 if L.small else 512, shadow_blur=1.0)
+maps = {"vsm": {}, "evsm2": {}, "evsm4": {}, "msm": {},
+        "msm, bleeding 0.2": {"msm_bleeding": 0.2},
+        "msm, hausdorff": {"msm_bound": "hausdorff"}}  # fmt: skip
+bar_truth, leaks, by_map = None, {}, {}
+for name, extra in maps.items():
+    f = sr.render(bar, L.width, L.height, shadow_filter=name.split(",")[0], **kw, **extra)
+    if bar_truth is None:
+        bar_truth = reference.ray_traced_visibility(bar, f.gbuffer)
+        facing = reference.lit_facing_mask(f.gbuffer, bar.light)
+    leaks[name] = reference.light_leak(f.visibility, bar_truth, edge_radius=2, mask=facing)
+    L.say(f"{name:18s} lights {100 * leaks[name]:.2f} % of the truly shadowed pixels")
+    by_map[f"{name}: {100 * leaks[name]:.1f} % leak"] = f.visibility
+L.show(grid(by_map, columns=3, cmap="gray", vmin=0, vmax=1, colorbar="visibility"),
+       "filters")  # fmt: skip
