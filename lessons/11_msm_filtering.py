@@ -88,3 +88,29 @@ for sigma in (0.0, 1.0, 2.0, 4.0):
     name = f"sigma {sigma:g}: {100 * soft:.0f} % soft, {100 * leak:.2f} % leak"
     shown[name] = v
 L.show(grid(shown, columns=2, cmap="gray", vmin=0, vmax=1), "blur")
+
+# %% [markdown]
+# ## Step 4 — Blending cascades: the seam
+#
+# Where one cascade hands over to the next, the texel size jumps, and with it the width of
+# a filtered penumbra: a visible seam. Filterable maps make the cure cheap (Lauritzen,
+# Salvi & Lefohn 2011 blend the cascades of SDSM): in the last `blend` share of each
+# partition's depth interval the visibility fades linearly into the next cascade's
+# (`blend=0.2`), at the price of a second lookup for the pixels in the band, and of a
+# larger box for the next cascade (it must hold the band's pixels too). The crop is centred
+# on the seam between cascades 0 and 1 on the sushi bar (MSM, 2 cascades of a coarse map);
+# cascade 0's pixels before the band are unchanged.
+
+# %%
+bar = sr.builtin_scene("sushi-bar")
+kw = dict(partition="sdsm", cascades=2, shadow_size=size, shadow_filter="msm", shadow_blur=1.0)
+seams = {b: sr.render(bar, L.width, L.height, blend=b, **kw) for b in (0.0, 0.2)}
+k, z, s = seams[0.0].cascade, seams[0.0].gbuffer.view_depth, seams[0.0].shadows.splits
+band = (k == 0) & (z > s[1] - 0.2 * (s[1] - s[0]))  # the last 20 % of cascade 0's depths
+L.say(f"splits {np.round(s, 2)} m: {100 * band.mean():.1f} % of the pixels look up twice")
+seam = np.argwhere((k[:, 1:] == 0) & (k[:, :-1] == 1) | (k[:, 1:] == 1) & (k[:, :-1] == 0))
+at = tuple(seam[len(seam) // 2]) if len(seam) else (L.height // 2, L.width // 2)
+at_seam = {"cascade of each pixel": crop(sr.views.cascade_to_rgb(k), at, window)}
+for b, f in seams.items():
+    at_seam[f"blend {b:g}" + (": a seam" if b == 0 else ": faded")] = crop(f.visibility, at, window)
+L.show(grid(at_seam, cmap="gray", vmin=0, vmax=1), "blend")
