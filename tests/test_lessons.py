@@ -148,6 +148,10 @@ def test_01_hand_coverage_is_softrices_and_the_top_left_rule_covers_once():
     n = g["n"]
     assert g["top_left"].max() == 1 and g["top_left"].sum() == n * n
     assert (g["naive"] == 2).sum() == n + 1  # every centre on the shared diagonal
+    for by_hand, samples in zip(g["msaa_by_hand"], g["msaa"], strict=True):  # MSAA's 4 samples
+        np.testing.assert_array_equal(by_hand, samples == 1)
+    share = g["share"]
+    assert np.all(share[g["inside_by_hand"]] > 0) and ((share > 0) & (share < 1)).any()
 
 
 def test_01_window_to_clip_is_the_inverse_viewport():
@@ -363,7 +367,8 @@ def test_11_the_msaa_resolve_is_the_mean_of_the_samples_moments_and_blur_softens
     assert min(soft[1:]) > soft[0]  # any blur gives a softer edge than none
     plain, blended, band = g["seams"][0.0].visibility, g["seams"][0.2].visibility, g["band"]
     m = g["seams"][0.0].gbuffer.mask
-    np.testing.assert_array_equal(blended[m & ~band], plain[m & ~band])  # same outside the band
+    before = m & ~band & (g["k"] == 0)  # cascade 0 before its band: the same lookup
+    np.testing.assert_array_equal(blended[before], plain[before])
     assert band.any() and np.any(blended[band] != plain[band])
 
 
@@ -393,6 +398,12 @@ def test_13_hand_pixel_is_line_sampling_and_the_error_falls_like_one_over_sqrt_n
     rmse = dict(zip(g["counts"], g["rmse"], strict=True))
     assert rmse[1000] < rmse[100] < rmse[10] < rmse[1]
     assert 0.03 < rmse[1000] / rmse[10] < 0.3  # 1 / sqrt(100) = 0.1
+    e = g["blur_rmse"]  # the bilateral blur of 16 samples, against the exact integral
+    assert e["bilateral, 2 px"] < e["plain Gaussian, 2 px"] < e["16 samples"]
+    from softrice.obscurance import line_sampling as ls
+
+    sixteen = ls.line_sampling(g["depth"], g["R"], g["fov"], samples=16)
+    np.testing.assert_array_equal(g["noisy"], sixteen)
 
 
 # ---------------------------------------------------------------------------------------------
