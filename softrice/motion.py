@@ -18,7 +18,7 @@ nearly gone for SDSM at 4 x 2048²). This module makes it visible and measurable
   both frames and facing the light) that change, averaged over the frame pairs, next to
   the temporal standard deviation of their visibility.
 
-Lesson 05 shows PSSM unstabilised, PSSM stabilised and SDSM on a strafe side by side;
+Lesson 05 shows the shimmer of PSSM unstabilised and stabilised on a strafe side by side;
 ``softrice tradeoff``'s motion family measures shimmer against texel density and time.
 """
 

@@ -329,8 +329,8 @@ OPTIONS: tuple[Option, ...] = (
            metavar="N"),
     Option("obscurance_ramp", str, "continuous", "the occupancy of a chord behind a depth: "
            "continuous (its occupied fraction), sphere (the volume fraction of the sphere "
-           "behind the depth) or slide (a ramp that jumps at both chord ends; lesson 15 "
-           "shows its artefact)", ("obscurance",), choices=("continuous", "slide", "sphere"),
+           "behind the depth) or slide (the slide's ramp, which jumps at both chord "
+           "ends)", ("obscurance",), choices=("continuous", "slide", "sphere"),
            applies=("obscurance", ("mbvo",))),
     Option("obscurance_remap", str, "hemisphere", "what counts as occluded: hemisphere (the "
            "half ball above the surface, clip(2 O - 1, 0, 1) of the centred ball's O: open "

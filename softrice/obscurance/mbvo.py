@@ -39,7 +39,7 @@ Steps per pixel:
      occupied fraction of the chord behind a surface at depth ``z``;
    * ``"slide"``: the slide's literal ``f``: 1 for ``z < z_a``, ``(z - z_a) / (z_b - z_a)``
      on ``[z_a, z_b]``, 0 beyond; it jumps at both chord ends (the slide's "cel-shading-like
-     effect with wrong values"; lesson 15 shows it);
+     effect with wrong values");
    * ``"sphere"``: the sphere volume fraction behind depth ``z``,
      ``(1 - t)^2 (2 + t) / 4`` with ``t = (z - d) / R`` (clamped to [-1, 1]): exact if the
      depth did not depend on the position in the footprint.
@@ -49,9 +49,9 @@ sphere centred on the surface point, so the two readings coincide); ``"mean"`` p
 the footprint mean ``b1``.
 
 The defaults are the options that measure best against the exact integral on the sushi bar
-(``benchmarks/RESULTS.md``, ``python benchmarks/obscurance.py --sweep``; lesson 15 prints the
-same table): ``footprint="sat"`` (the exact centred square; the mip footprint's bands and
-asymmetric shape, ``area_sampling`` docstring, cost MBVO relatively more than area sampling),
+(``benchmarks/RESULTS.md``, ``python benchmarks/obscurance.py --sweep``):
+``footprint="sat"`` (the exact centred square; the mip footprint's bands and asymmetric
+shape, ``area_sampling`` docstring, cost MBVO relatively more than area sampling),
 ``ramp="continuous"`` (the sphere weighting is not clearly better; the slide's ramp jumps at
 the chord ends), ``pin="pixel"`` (pinning the mean is worse with every warp and footprint)
 and ``warp=None``, which picks by precision: ``"log"`` for float64 and ``"depth"`` for

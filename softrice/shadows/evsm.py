@@ -33,7 +33,8 @@ with ``w'(z) = 2 c |w(z)|``, so a single flat occluder gives the same leak at an
 scales the floor the same way). The warp amplifies depth differences, so the useful floor is
 far smaller than VSM's.
 
-Lesson step: ``notes/lesson-steps/moments.md`` (EVSM next to VSM and MSM, lesson 09_vsm).
+Lesson 09 (step 5) bounds two texels with VSM, EVSM2 and EVSM4; lesson 10 (step 4) renders
+the sushi bar with every filterable map.
 """
 
 from __future__ import annotations

@@ -460,8 +460,8 @@ def shadow_visibility(
     world extent of each light frustum along the light (for the slope bias). ``basis``
     (3x3, rows x, y, z of light space, z toward the light) and ``shear`` (s_x, s_y) let the
     slope bias measure the slope in sheared light space; without them it is tan(theta).
-    ``reach_bias=False`` does not grow the slope bias by the kernel's reach (lesson 03 uses
-    it to show the acne a wide kernel brings back). ``tap="bilinear"`` makes every tap a
+    ``reach_bias=False`` does not grow the slope bias by the kernel's reach (a wide kernel
+    then brings acne back). ``tap="bilinear"`` makes every tap a
     2 x 2 bilinear comparison; ``radius_m`` gives the PCF radius in metres instead of
     texels (see the module docstring). The light matrices must be affine (orthographic).
 

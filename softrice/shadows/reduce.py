@@ -25,7 +25,8 @@ and the combination order do not depend on the number of threads, so neither do 
 mean of the valid level-0 texels in its ``factor**k`` footprint (what area sampling in
 ``obscurance/`` reads from depth mipmaps).
 
-Lesson 06 (``lessons/06_sdsm_reduction.py``) shows the levels with ``images.depth_to_grey``.
+Lesson 06 (``lessons/06_sdsm_reduction.py``) builds level 1 by hand and shows the minimum and
+maximum of levels 1-4 (the talk's "Reduction 1-4"), then the partition bounds.
 """
 
 from __future__ import annotations
