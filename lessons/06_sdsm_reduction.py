@@ -112,7 +112,8 @@ L.show(grid(shown), "sdsm_vs_pssm")
 # metres, and halves the objective of the log splits (17 434 against 35 898 at 640 x 360).
 # The objective is about pixels, not the far cascade's depth ratio (25 for k-means, 4.3 for
 # log), and the ray-traced truths prefer the log splits here: pixel-area RMSE 0.137 against
-# 0.124 at 4 x 1024² (docs/techniques.md).
+# 0.124 at 4 x 1024² (docs/techniques.md). Each picture colours a pixel by its cascade
+# (blue the nearest).
 
 # %%
 z = depth[np.isfinite(depth)]
