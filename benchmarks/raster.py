@@ -1,9 +1,9 @@
-"""Depth-only rasterization benchmark: softrice's Numba rasterizer against Mesa's llvmpipe.
+"""Rasterization benchmark: softrice's Numba rasterizer against Mesa's llvmpipe.
 
 Usage::
 
     python benchmarks/raster.py [--quick] [--size 2048] [--reps N] [--rows sphere-20k,...]
-                                [--threads T] [--markdown] [--no-startup]
+                                [--calls depth,id] [--threads T] [--markdown] [--no-startup]
 
 Rows: icospheres of 20k, 80k, 330k and 1.3M triangles seen orthographically (the sphere fills
 ~70 % of the square target) and the built-in sushi bar rendered from its light with an
@@ -11,7 +11,10 @@ orthographic projection fitted to the scene bounds, as a shadow map would be. Th
 each row's clip-space positions in float64 once; both renderers get the same arrays.
 
 Every (renderer, row) runs in a fresh subprocess so its peak RSS (``VmHWM``) is its own.
-Timed: softrice ``rasterize(..., bary=False, ids=False)`` (the whole call); llvmpipe clear + draw +
+Two calls per row: ``depth`` times softrice ``rasterize(..., bary=False, ids=False)`` (the whole
+call) against llvmpipe drawing depth alone; ``id`` ("depth + id") times softrice's default call
+``rasterize(...)`` (depth, triangle ids and barycentrics: the visibility buffer) against llvmpipe
+drawing depth plus ``gl_PrimitiveID`` into an R32I colour texture. llvmpipe times clear + draw +
 ``glFinish`` (buffer upload reported separately). Both use the same thread count (``--threads``,
 default ``nproc``) via ``NUMBA_NUM_THREADS`` and ``LP_NUM_THREADS``. Start-up: a subprocess with
 an empty ``NUMBA_CACHE_DIR`` times ``import softrice`` plus the first call (compile), a second
@@ -36,6 +39,7 @@ import common  # noqa: E402
 
 SCRIPT = Path(__file__).resolve()
 DEPTH_TOLERANCE = 1e-5
+CALLS = {"depth": "depth", "id": "depth + id"}  # --calls name: what the table calls it
 WORKER_TIMEOUT_S = 900.0
 
 
@@ -51,20 +55,22 @@ def softrice_worker(args: argparse.Namespace) -> dict:
 
     numba.set_num_threads(args.threads)
     tiny_clip, tiny_faces = common.tiny_workload()
-    _rasterize(softrice, tiny_clip, tiny_faces, 16)  # runtime and kernels loaded: baseline
+    _rasterize(softrice, tiny_clip, tiny_faces, 16, args.call)  # kernels loaded: baseline
     baseline = common.peak_rss_mb()
     size = args.size
 
     stages = []
 
     def call():
-        result = _rasterize(softrice, clip, faces, size)
+        result = _rasterize(softrice, clip, faces, size, args.call)
         stages.append(dict(getattr(result, "timings", None) or {}))
         return result
 
     times = common.time_reps(call, args.reps, warmup=1)
     result = call()
     np.save(f"{args.stem}.softrice.npy", np.asarray(result.depth, dtype=np.float32))
+    if result.triangle is not None:
+        np.save(f"{args.stem}.softrice.ids.npy", result.triangle)
     return {
         "times": times,
         "covered": int((result.depth < 1.0).sum()),
@@ -77,11 +83,13 @@ def softrice_worker(args: argparse.Namespace) -> dict:
     }
 
 
-def _rasterize(softrice, clip: np.ndarray, faces: np.ndarray, size: int):
-    """The benchmarked call: depth-only (no triangle ids, no barycentrics, as a shadow map
-    is drawn and as llvmpipe draws here), one sample, no culling."""
+def _rasterize(softrice, clip: np.ndarray, faces: np.ndarray, size: int, call: str = "depth"):
+    """The benchmarked call, one sample, no culling: ``depth`` draws depth alone (no triangle
+    ids, no barycentrics, as a shadow map is drawn); ``id`` is the default call (depth,
+    triangle ids and barycentrics, the visibility buffer of the camera view)."""
+    visibility = call == "id"
     return softrice.rasterize(
-        clip, faces, size, size, samples=1, cull="none", bary=False, ids=False
+        clip, faces, size, size, samples=1, cull="none", bary=visibility, ids=visibility
     )
 
 
@@ -109,11 +117,13 @@ def llvmpipe_worker(args: argparse.Namespace) -> dict:
     tiny.draw()  # Mesa, LLVM and the rasterizer threads are up: baseline
     tiny.release()
     baseline = common.peak_rss_mb()
-    gl = llvmpipe.LlvmpipeDepth(args.size, args.size, threads=args.threads)
+    gl = llvmpipe.LlvmpipeDepth(args.size, args.size, threads=args.threads, ids=args.call == "id")
     upload_s = gl.upload(clip, faces)
     times = common.time_reps(gl.draw, args.reps, warmup=1)
     depth = gl.read_depth()
     np.save(f"{args.stem}.llvmpipe.npy", depth)
+    if gl.ids:
+        np.save(f"{args.stem}.llvmpipe.ids.npy", gl.read_ids())
     return {
         "times": times,
         "covered": int((depth < 1.0).sum()),
@@ -160,8 +170,11 @@ def worker_env(tmp: Path, threads: int) -> dict[str, str]:
     return env
 
 
-def run(kind: str, stem: Path, args: argparse.Namespace, env: dict[str, str]) -> dict:
+def run(
+    kind: str, stem: Path, args: argparse.Namespace, env: dict[str, str], call: str = "depth"
+) -> dict:
     worker_args = ["--worker", kind, "--stem", str(stem), "--size", str(args.size)]
+    worker_args += ["--call", call]
     worker_args += ["--reps", str(args.reps), "--threads", str(args.threads)]
     return common.run_worker(SCRIPT, worker_args, env, WORKER_TIMEOUT_S)
 
@@ -182,16 +195,22 @@ def measure_startup(stem: Path, args: argparse.Namespace, env: dict[str, str]) -
 
 
 def cross_check(stem: Path) -> dict[str, float]:
-    """Fractions of pixels whose coverage differs, and whose depth differs where both cover."""
+    """Fractions of pixels whose coverage differs, and whose depth (and triangle id, when both
+    drew ids) differs where both cover."""
     a, b = np.load(f"{stem}.softrice.npy"), np.load(f"{stem}.llvmpipe.npy")
     cov_a, cov_b = a < 1.0, b < 1.0
     both = cov_a & cov_b
     depth_diff = (np.abs(a.astype(np.float64) - b) > DEPTH_TOLERANCE) & both
-    return {
+    check = {
         "coverage": float((cov_a != cov_b).mean()),
         "depth": float(depth_diff.sum() / max(1, both.sum())),
         "max_depth": float(np.abs(a.astype(np.float64) - b)[both].max(initial=0.0)),
     }
+    ids = Path(f"{stem}.softrice.ids.npy"), Path(f"{stem}.llvmpipe.ids.npy")
+    if ids[0].exists() and ids[1].exists():
+        id_a, id_b = np.load(ids[0]), np.load(ids[1])
+        check["ids"] = float(((id_a != id_b) & both).sum() / max(1, both.sum()))
+    return check
 
 
 def bench_row(row: str, tmp: Path, args: argparse.Namespace, env: dict[str, str]) -> dict:
@@ -199,14 +218,19 @@ def bench_row(row: str, tmp: Path, args: argparse.Namespace, env: dict[str, str]
         stem = common.save_workload(row, tmp)
     except Exception as exc:  # e.g. the scene is not there yet: report it, run the rest
         error = {"error": f"cannot build the workload: {exc!r}"}
-        return {"row": row, "triangles": 0, "softrice": error, "llvmpipe": None}
+        return [{"row": row, "call": "—", "triangles": 0, "softrice": error, "llvmpipe": None}]
     clip, faces = common.load_workload(stem)
-    result = {"row": row, "triangles": len(faces), "vertices": len(clip)}
-    result["softrice"] = run("softrice", stem, args, env)
-    result["llvmpipe"] = run("llvmpipe", stem, args, env) if args.llvmpipe else None
-    if _ok(result["softrice"]) and _ok(result["llvmpipe"]):
-        result["check"] = cross_check(stem)
-    return result
+    results = []
+    for call in args.calls:
+        for old in stem.parent.glob(f"{stem.name}.*.ids.npy"):
+            old.unlink()
+        result = {"row": row, "call": CALLS[call], "triangles": len(faces), "vertices": len(clip)}
+        result["softrice"] = run("softrice", stem, args, env, call)
+        result["llvmpipe"] = run("llvmpipe", stem, args, env, call) if args.llvmpipe else None
+        if _ok(result["softrice"]) and _ok(result["llvmpipe"]):
+            result["check"] = cross_check(stem)
+        results.append(result)
+    return results
 
 
 def _ok(r: dict | None) -> bool:
@@ -255,8 +279,9 @@ def _mem(r: dict | None) -> str:
 
 def speed_table(results: list[dict], size: int) -> tuple[list[str], list[list[str]]]:
     header = [
-        "row", "triangles", "covered px", "softrice ms", "llvmpipe ms", "ratio sr/gl (of min)",
-        "sr Mtris/s", "gl Mtris/s", "sr Mpix/s", "gl Mpix/s", "gl upload ms",
+        "row", "call", "triangles", "covered px", "softrice ms", "llvmpipe ms",
+        "ratio sr/gl (of min)", "sr Mtris/s", "gl Mtris/s", "sr Mpix/s", "gl Mpix/s",
+        "gl upload ms",
     ]  # fmt: skip
     rows = []
     for r in results:
@@ -264,8 +289,8 @@ def speed_table(results: list[dict], size: int) -> tuple[list[str], list[list[st
         covered = (sr if _ok(sr) else gl or {}).get("covered", 0)
         upload = f"{1e3 * gl['upload_s']:.1f}" if _ok(gl) else "—"
         rows.append([
-            r["row"], f"{r['triangles']:,}", f"{covered / size**2:.0%}", _ms(sr), _ms(gl),
-            _ratio(sr, gl), _rate(sr, r["triangles"]), _rate(gl, r["triangles"]),
+            r["row"], r["call"], f"{r['triangles']:,}", f"{covered / size**2:.0%}", _ms(sr),
+            _ms(gl), _ratio(sr, gl), _rate(sr, r["triangles"]), _rate(gl, r["triangles"]),
             _rate(sr, covered), _rate(gl, covered), upload,
         ])  # fmt: skip
     return header, rows
@@ -273,18 +298,21 @@ def speed_table(results: list[dict], size: int) -> tuple[list[str], list[list[st
 
 def detail_table(results: list[dict], size: int) -> tuple[list[str], list[list[str]]]:
     header = [
-        "row", "sr target Mpix/s", "gl target Mpix/s", "sr peak MiB (+work)",
+        "row", "call", "sr target Mpix/s", "gl target Mpix/s", "sr peak MiB (+work)",
         "gl peak MiB (+work)", "coverage differs", "depth differs > 1e-5", "max Δdepth",
+        "id differs",
     ]  # fmt: skip
     rows = []
     for r in results:
         sr, gl, check = r["softrice"], r["llvmpipe"], r.get("check")
         diffs = (
             [f"{check['coverage']:.4%}", f"{check['depth']:.4%}", f"{check['max_depth']:.2g}"]
+            + [f"{check['ids']:.4%}" if "ids" in check else "—"]
             if check
-            else ["—"] * 3
+            else ["—"] * 4
         )
-        rows.append([r["row"], _rate(sr, size**2), _rate(gl, size**2), _mem(sr), _mem(gl), *diffs])
+        rates = [_rate(sr, size**2), _rate(gl, size**2), _mem(sr), _mem(gl)]
+        rows.append([r["row"], r["call"], *rates, *diffs])
     return header, rows
 
 
@@ -295,10 +323,11 @@ def stage_table(results: list[dict]) -> tuple[list[str], list[list[str]]] | None
     if not names:
         return None
     rows = [
-        [r["row"], *(f"{1e3 * s[n]:.1f}" if n in s else "—" for n in names), _entries(r)]
+        [r["row"], r["call"], *(f"{1e3 * s[n]:.1f}" if n in s else "—" for n in names),
+         _entries(r)]
         for r, s in zip(results, stages, strict=True)
-    ]
-    return ["row", *(f"{n} ms" for n in names), "tile entries / triangle"], rows
+    ]  # fmt: skip
+    return ["row", "call", *(f"{n} ms" for n in names), "tile entries / triangle"], rows
 
 
 def _entries(r: dict) -> str:
@@ -338,16 +367,19 @@ def format_table(header: list[str], rows: list[list[str]], markdown: bool) -> st
 
 
 SPEED_CAPTION = (
-    "Depth-only, orthographic, {s}x{s}; times are median (min–max) of {n} reps after one "
-    "warm-up; ratio = softrice / llvmpipe median, in parentheses of the fastest reps (below "
-    "1: softrice faster). Mpix/s counts covered pixels. llvmpipe times clear + draw + "
-    "glFinish; its buffer upload is not part of that and is listed separately."
+    "Orthographic, {s}x{s}; call depth: depth only (softrice bary=False, ids=False; llvmpipe "
+    "a depth attachment alone); depth + id: softrice's default call (depth, ids, "
+    "barycentrics) against llvmpipe writing gl_PrimitiveID to an R32I target too. Times "
+    "are median (min–max) of {n} reps after one warm-up; ratio = softrice / llvmpipe median, "
+    "in parentheses of the fastest reps (below 1: softrice faster). Mpix/s counts covered "
+    "pixels. llvmpipe times clear + draw + glFinish; its buffer upload is not part of that "
+    "and is listed separately."
 )
 DETAIL_CAPTION = (
     "Target Mpix/s = {s}² pixels per second. Peak MiB = peak RSS (VmHWM) of the row's "
     "subprocess (+work = above the peak after a one-triangle 16² draw, i.e. without the "
     "runtime itself). Differences are fractions of all pixels (coverage) and of the pixels "
-    "both cover (depth)."
+    "both cover (depth, triangle id)."
 )
 
 STAGE_CAPTION = (
@@ -389,6 +421,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--size", type=int, help="target width = height (default 2048)")
     p.add_argument("--reps", type=int, help="timed calls after one warm-up (default 15, --quick 5)")
     p.add_argument("--rows", help=f"comma-separated subset of {','.join(common.ROWS)}")
+    p.add_argument(
+        "--calls", default="depth,id",
+        help="comma-separated: depth (depth only) and/or id (depth + id: softrice's default "
+        "call with ids and barycentrics, llvmpipe with an R32I gl_PrimitiveID target)",
+    )  # fmt: skip
+    p.add_argument("--call", choices=sorted(CALLS), default="depth", help=argparse.SUPPRESS)
     p.add_argument("--threads", type=int, default=common.available_threads())
     p.add_argument("--markdown", action="store_true", help="print Markdown tables")
     p.add_argument("--no-startup", action="store_true", help="skip the start-up measurement")
@@ -400,6 +438,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.reps = args.reps or (5 if args.quick else 15)
     default_rows = common.QUICK_ROWS if args.quick else common.ROWS
     args.rows = args.rows.split(",") if args.rows else default_rows
+    args.calls = args.calls.split(",")
+    if [c for c in args.calls if c not in CALLS]:
+        p.error(f"unknown calls {args.calls}; choose from {','.join(CALLS)}")
     unknown = [r for r in args.rows if r not in common.ROWS]
     if unknown:
         p.error(f"unknown rows {unknown}; choose from {','.join(common.ROWS)}")
@@ -426,7 +467,7 @@ def main(argv: list[str] | None = None) -> None:
         results = []
         for row in args.rows:
             print(f"running {row} ...", file=sys.stderr, flush=True)
-            results.append(bench_row(row, tmp, args, env))
+            results.extend(bench_row(row, tmp, args, env))
     print(f"load average at end: {_load()}", flush=True)
     report(results, startup, args)
 

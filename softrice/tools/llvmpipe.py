@@ -3,7 +3,9 @@
 This is the reference the softrice rasterizer is timed against: the same clip-space positions
 (uploaded as float32 ``vec4``), the same faces (``uint32`` indices), a vertex shader that passes
 the positions through, an empty fragment shader, a depth-only framebuffer (one 24-bit depth
-texture, no colour), depth test LESS and a depth clear to 1.0.
+texture, no colour), depth test LESS and a depth clear to 1.0. With ``ids=True`` the framebuffer
+also has an R32I colour texture and the fragment shader writes ``gl_PrimitiveID`` into it: the
+visibility buffer (depth + triangle id) that softrice's default ``rasterize()`` call draws.
 
 What is timed: ``clear + draw + ctx.finish()``. Buffer upload and vertex-array setup are timed
 separately (``upload_s``); context creation and shader compilation too (``startup_s``).
@@ -34,6 +36,12 @@ FRAGMENT_SHADER = """
 void main() { }
 """
 
+ID_FRAGMENT_SHADER = """
+#version 330
+out int primitive;
+void main() { primitive = gl_PrimitiveID; }
+"""
+
 
 def configure_environment(threads: int | None = None) -> None:
     """Ask Mesa for the llvmpipe software driver (and ``threads`` rasterizer threads)."""
@@ -44,9 +52,10 @@ def configure_environment(threads: int | None = None) -> None:
 
 
 class LlvmpipeDepth:
-    """A standalone llvmpipe context with a ``size`` x ``size`` depth-only framebuffer."""
+    """A standalone llvmpipe context with a ``width`` x ``height`` depth framebuffer (and,
+    with ``ids=True``, an R32I colour texture receiving ``gl_PrimitiveID``)."""
 
-    def __init__(self, width: int, height: int, threads: int | None = None):
+    def __init__(self, width: int, height: int, threads: int | None = None, ids: bool = False):
         configure_environment(threads)
         import moderngl
 
@@ -58,10 +67,13 @@ class LlvmpipeDepth:
         if "llvmpipe" not in self.renderer.lower():
             raise RuntimeError(f"expected Mesa llvmpipe, got renderer {self.renderer!r}")
         self.width, self.height = width, height
+        self.ids = ids
         self.depth = self.ctx.depth_texture((width, height))
-        self.fbo = self.ctx.framebuffer(depth_attachment=self.depth)
+        colour = [self.ctx.texture((width, height), 1, dtype="i4")] if ids else []
+        self.fbo = self.ctx.framebuffer(color_attachments=colour, depth_attachment=self.depth)
         self.program = self.ctx.program(
-            vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER
+            vertex_shader=VERTEX_SHADER,
+            fragment_shader=ID_FRAGMENT_SHADER if ids else FRAGMENT_SHADER,
         )
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.CULL_FACE)
@@ -86,8 +98,8 @@ class LlvmpipeDepth:
         return time.perf_counter() - t0
 
     def draw(self) -> None:
-        """Clear depth to 1.0, draw every triangle and wait until llvmpipe is done."""
-        self.fbo.clear(depth=1.0)
+        """Clear depth to 1.0 (and the ids), draw every triangle and wait for llvmpipe."""
+        self.fbo.clear(red=-1.0, depth=1.0)  # an integer target gets the bits of -1.0f
         self.vao.render(self.mgl.TRIANGLES)
         self.ctx.finish()
 
@@ -95,6 +107,12 @@ class LlvmpipeDepth:
         """The depth buffer as (H, W) float32, row 0 at the top (GL's row 0 is the bottom)."""
         raw = self.fbo.read(attachment=-1, components=1, dtype="f4")
         return np.frombuffer(raw, dtype=np.float32).reshape(self.height, self.width)[::-1].copy()
+
+    def read_ids(self) -> np.ndarray:
+        """The primitive ids as (H, W) int32, row 0 at the top (only with ``ids=True``);
+        pixels no triangle covers hold the clear value, so mask them with the depth."""
+        raw = self.fbo.read(attachment=0, components=1, dtype="i4")
+        return np.frombuffer(raw, dtype=np.int32).reshape(self.height, self.width)[::-1].copy()
 
     def release(self) -> None:
         self.ctx.release()
