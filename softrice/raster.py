@@ -56,7 +56,7 @@ SUBPIXEL = 1 << SUBPIXEL_BITS  # fixed-point units per pixel
 HALF_PIXEL = SUBPIXEL // 2
 TILE = 64  # tile edge in pixels
 BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
-NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
+NARROW = 48  # rows of triangles narrower than this test every column (SIMD, no span)
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
 # fixed-point values are < 2**29 and edge functions (products of differences) < 2**61.
@@ -503,8 +503,10 @@ def _raster_tiles(
 
     Every tile first clears its own pixels (depth 1.0, id -1, count 0): the clear runs in
     parallel and leaves the tile in the cache. ``sub_id.size == 0`` skips the ids
-    (depth-only rendering). Per row, the three edge functions give the span of covered
-    columns, so the inner loop only interpolates depth and tests it.
+    (depth-only rendering). A row of a triangle narrower than ``NARROW`` columns tests
+    every column of its bounding box, edge functions, depth and depth test in one branch-free
+    loop that runs in SIMD lanes; on wider rows the three edge functions first give the span
+    of covered columns, so the inner loop only interpolates depth and tests it.
     """
     n_samples = ox.size
     counting = count.size > 0
@@ -567,7 +569,26 @@ def _raster_tiles(
                     e0_row += b0 * SUBPIXEL
                     e1_row += b1 * SUBPIXEL
                     e2_row += b2 * SUBPIXEL
-                    if narrow:  # a few columns: test each one
+                    if narrow and not counting:  # test every column of the bounding box
+                        z_row = z0 + dzdy * (sy - y0)
+                        dx = np.float64(c0 * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
+                        depth_span = depth[j, row, c0 : c1 + 1]
+                        if not want_ids:
+                            for i in range(c1 + 1 - c0):
+                                inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
+                                z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+                                d = depth_span[i]
+                                depth_span[i] = min(z, d) if inside else d
+                            continue
+                        id_span = sub_id[j, row, c0 : c1 + 1]
+                        for i in range(c1 + 1 - c0):
+                            inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
+                            z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+                            nearer = inside and z < depth_span[i]
+                            id_span[i] = s if nearer else id_span[i]
+                            depth_span[i] = z if nearer else depth_span[i]
+                        continue
+                    if narrow:  # counting, a few columns: test each one
                         lo, hi = c1 + 1, c0 - 1
                         for col in range(c0, c1 + 1):
                             if (e0 | e1 | e2) >= 0:
@@ -605,42 +626,77 @@ def _raster_tiles(
 # --------------------------------------------------------------------------------------
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _resolve(sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
-    """Triangle ids per sample and perspective-correct barycentrics at sample 0."""
+    """Triangle ids per sample (``triangle.size == 0``: they are ``sub_id`` as they are) and
+    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none)."""
     n_samples, height, width = sub_id.shape
     m = faces.shape[0]
-    n_vertices = fx.size - vb.shape[0]
-    want_bary = bary.size > 0
     for row in prange(height):
-        for col in range(width):
+        if triangle.size > 0:
             for j in range(n_samples):
-                s = sub_id[j, row, col]
-                triangle[j, row, col] = s if s < m else clip_orig[s - m]
-            if not want_bary:
-                continue
+                for col in range(width):
+                    s = sub_id[j, row, col]
+                    triangle[j, row, col] = s if s < m else clip_orig[s - m]
+        if bary.size == 0:
+            continue
+        # one row, one barycentric at a time (contiguous, so the divisions run in SIMD),
+        # then interleaved into bary
+        row_bary = np.empty((3, width), np.float32)
+        col = 0
+        while col < width:  # one run of pixels of the same triangle at a time
             s = sub_id[0, row, col]
+            end = col + 1
+            while end < width and sub_id[0, row, end] == s:
+                end += 1
             if s < 0:
-                bary[row, col, :] = np.nan
-                continue
-            px = col * SUBPIXEL + HALF_PIXEL + ox0
-            py = row * SUBPIXEL + HALF_PIXEL + oy0
-            i0, i1, i2 = _corners(s, faces, clip_v)
-            # screen-space barycentrics, exact in integers, then divided by w
-            l0 = (fx[i2] - fx[i1]) * (py - fy[i1]) - (fy[i2] - fy[i1]) * (px - fx[i1])
-            l1 = (fx[i0] - fx[i2]) * (py - fy[i2]) - (fy[i0] - fy[i2]) * (px - fx[i2])
-            l2 = (fx[i1] - fx[i0]) * (py - fy[i0]) - (fy[i1] - fy[i0]) * (px - fx[i0])
-            c0, c1, c2 = l0 * fq[i0], l1 * fq[i1], l2 * fq[i2]
+                row_bary[:, col:end] = np.nan
+            else:
+                _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
+            col = end
+        for col in range(width):
+            for k in range(3):
+                bary[row, col, k] = row_bary[k, col]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bary_run(s, row, col0, col1, faces, clip_v, fx, fy, fq, vb, ox0, oy0, out):
+    """Barycentrics of triangle s in columns col0..col1-1 of one row: out[k, col].
+
+    The screen-space barycentrics l_k are its edge functions, exact in integers and affine
+    along the row (a step of -(y_j - y_i) SUBPIXEL per column); dividing l_k / w_k by their
+    sum makes them perspective-correct.
+    """
+    m = faces.shape[0]
+    i0, i1, i2 = _corners(s, faces, clip_v)
+    px = col0 * SUBPIXEL + HALF_PIXEL + ox0
+    py = row * SUBPIXEL + HALF_PIXEL + oy0
+    l0 = (fx[i2] - fx[i1]) * (py - fy[i1]) - (fy[i2] - fy[i1]) * (px - fx[i1])
+    l1 = (fx[i0] - fx[i2]) * (py - fy[i2]) - (fy[i0] - fy[i2]) * (px - fx[i2])
+    l2 = (fx[i1] - fx[i0]) * (py - fy[i0]) - (fy[i1] - fy[i0]) * (px - fx[i0])
+    d0 = -(fy[i2] - fy[i1]) * SUBPIXEL
+    d1 = -(fy[i0] - fy[i2]) * SUBPIXEL
+    d2 = -(fy[i1] - fy[i0]) * SUBPIXEL
+    q0, q1, q2 = fq[i0], fq[i1], fq[i2]
+    # spans indexed from 0, so that Numba vectorizes the loops
+    b0, b1, b2 = out[0, col0:col1], out[1, col0:col1], out[2, col0:col1]
+    if s < m:  # an input triangle: its corners are the unit vectors
+        for i in range(col1 - col0):
+            c0, c1, c2 = (l0 + d0 * i) * q0, (l1 + d1 * i) * q1, (l2 + d2 * i) * q2
             total = c0 + c1 + c2
-            if s < m:  # an input triangle: its corners are the unit vectors
-                bary[row, col, 0] = c0 / total
-                bary[row, col, 1] = c1 / total
-                bary[row, col, 2] = c2 / total
-            else:  # a clipped fan: each corner carries barycentrics of the original
-                v0, v1, v2 = i0 - n_vertices, i1 - n_vertices, i2 - n_vertices
-                for k in range(3):
-                    v = c0 * vb[v0, k] + c1 * vb[v1, k] + c2 * vb[v2, k]
-                    bary[row, col, k] = v / total
+            b0[i] = c0 / total
+            b1[i] = c1 / total
+            b2[i] = c2 / total
+        return
+    # a clipped fan: each corner carries barycentrics of the original triangle
+    n_vertices = fx.size - vb.shape[0]
+    v0, v1, v2 = i0 - n_vertices, i1 - n_vertices, i2 - n_vertices
+    for i in range(col1 - col0):
+        c0, c1, c2 = (l0 + d0 * i) * q0, (l1 + d1 * i) * q1, (l2 + d2 * i) * q2
+        total = c0 + c1 + c2
+        b0[i] = (c0 * vb[v0, 0] + c1 * vb[v1, 0] + c2 * vb[v2, 0]) / total
+        b1[i] = (c0 * vb[v0, 1] + c1 * vb[v1, 1] + c2 * vb[v2, 1]) / total
+        b2[i] = (c0 * vb[v0, 2] + c1 * vb[v1, 2] + c2 * vb[v2, 2]) / total
 
 
 # --------------------------------------------------------------------------------------
@@ -890,10 +946,12 @@ def rasterize(
             triangle = sub_id  # without clipping, drawn ids are the input face ids
             bary_buf = None
         else:
-            triangle = np.empty_like(sub_id)
+            # without clipping, drawn ids are the input face ids: no copy needed
+            clipped = len(st.clip_v) > 0
+            triangle = np.empty_like(sub_id) if clipped else sub_id
             bary_buf = np.empty((height, width, 3) if bary else (0, 0, 3), np.float32)
             _resolve(sub_id, st.faces, st.clip_v, st.clip_orig, st.fx, st.fy, st.fq, st.vb,
-                     st.ox[0], st.oy[0], triangle, bary_buf)  # fmt: skip
+                     st.ox[0], st.oy[0], triangle if clipped else sub_id[:0], bary_buf)  # fmt: skip
         t3 = time.perf_counter()
     timings.update(setup=t1 - t0, raster=t2 - t1, resolve=t3 - t2)
     triangle = triangle if ids else None
