@@ -56,7 +56,8 @@ SUBPIXEL = 1 << SUBPIXEL_BITS  # fixed-point units per pixel
 HALF_PIXEL = SUBPIXEL // 2
 TILE = 64  # tile edge in pixels
 BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
-NARROW = 48  # rows of triangles narrower than this test every column (SIMD, no span)
+NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
+MASKED = 24  # rows of compact triangles narrower than this test every column (SIMD)
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
 # fixed-point values are < 2**29 and edge functions (products of differences) < 2**61.
@@ -503,7 +504,7 @@ def _raster_tiles(
 
     Every tile first clears its own pixels (depth 1.0, id -1, count 0): the clear runs in
     parallel and leaves the tile in the cache. ``sub_id.size == 0`` skips the ids
-    (depth-only rendering). A row of a triangle narrower than ``NARROW`` columns tests
+    (depth-only rendering). A row of a compact triangle narrower than ``MASKED`` columns tests
     every column of its bounding box, edge functions, depth and depth test in one branch-free
     loop that runs in SIMD lanes; on wider rows the three edge functions first give the span
     of covered columns, so the inner loop only interpolates depth and tests it.
@@ -555,7 +556,12 @@ def _raster_tiles(
             inv0 = 1.0 / s0 if s0 != 0 else 0.0
             inv1 = 1.0 / s1 if s1 != 0 else 0.0
             inv2 = 1.0 / s2 if s2 != 0 else 0.0
+            # a few columns: scan them; compact (covering at least 1/4 of its bounding box)
+            # and narrower than MASKED: test every column at once; else find the span first
+            box = (bbox[s, 2] - bbox[s, 0] + 1) * (bbox[s, 3] - bbox[s, 1] + 1)
+            compact = np.float64(box) * (SUBPIXEL * SUBPIXEL) <= 2.0 * area
             narrow = c1 - c0 < NARROW
+            masked = not (narrow or counting) and c1 - c0 < MASKED and compact
             for j in range(n_samples):
                 sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
                 sy0 = r0 * SUBPIXEL + HALF_PIXEL + oy[j]  # sample y in row r0
@@ -569,7 +575,7 @@ def _raster_tiles(
                     e0_row += b0 * SUBPIXEL
                     e1_row += b1 * SUBPIXEL
                     e2_row += b2 * SUBPIXEL
-                    if narrow and not counting:  # test every column of the bounding box
+                    if masked:  # test every column of the bounding box, branch-free
                         z_row = z0 + dzdy * (sy - y0)
                         dx = np.float64(c0 * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
                         depth_span = depth[j, row, c0 : c1 + 1]
@@ -588,7 +594,7 @@ def _raster_tiles(
                             id_span[i] = s if nearer else id_span[i]
                             depth_span[i] = z if nearer else depth_span[i]
                         continue
-                    if narrow:  # counting, a few columns: test each one
+                    if narrow:  # a few columns: test each one
                         lo, hi = c1 + 1, c0 - 1
                         for col in range(c0, c1 + 1):
                             if (e0 | e1 | e2) >= 0:
