@@ -473,3 +473,21 @@ def test_wide_triangles_match_exact_reference(points, samples):
     xy = np.array(points, dtype=np.float64) / 2.0
     count = coverage_count(window_to_clip(xy, 40, 40), np.array([[0, 1, 2]]), 40, 40, samples)
     assert covered_set(count) == reference_coverage(xy, 40, 40, samples)
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+def test_drawn_ids_match_exact_reference(samples):
+    # rasterize() draws with the depth test, whose loops differ from coverage_count's: rows of
+    # compact triangles 6-23 columns wide test every column at once, others use spans.
+    # Triangles 4-22 pixels wide on a half-pixel lattice (edges through samples), 39 columns
+    # so that rows end mid-tile; ids and depth-only drawing both checked.
+    rng = np.random.default_rng(7 + samples)
+    for k in range(30 if samples == 1 else 12):
+        corner = rng.integers(-4, 40, size=2)
+        xy = (corner + rng.integers(0, 45, size=(3, 2))) / 2.0
+        expected = reference_coverage(xy, 39, 40, samples)
+        clip = window_to_clip(xy, 39, 40)
+        res = rasterize(clip, np.array([[0, 1, 2]]), 39, 40, samples, bary=False)
+        assert covered_set((res.triangle == 0).astype(np.int32)) == expected, k
+        res = rasterize(clip, np.array([[0, 1, 2]]), 39, 40, samples, bary=False, ids=False)
+        assert covered_set((res.depth < 1.0).astype(np.int32)) == expected, k
