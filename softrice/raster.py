@@ -285,7 +285,8 @@ def _clip_polygon(poly, n, scratch, planes, gx, gy):
             di = _plane_distance(src[i, 0], src[i, 1], src[i, 2], src[i, 3], plane, gx, gy)
             dj = _plane_distance(src[j, 0], src[j, 1], src[j, 2], src[j, 3], plane, gx, gy)
             if di >= 0.0:
-                dst[m, :] = src[i, :]
+                for k in range(7):  # element loops: a slice copy compiles a shape check
+                    dst[m, k] = src[i, k]
                 m += 1
             if (di >= 0.0) != (dj >= 0.0):
                 # from the inside vertex, so that both users of an edge get the same point
@@ -297,7 +298,9 @@ def _clip_polygon(poly, n, scratch, planes, gx, gy):
         in_scratch = not in_scratch
         n = m
     if in_scratch:
-        poly[:n, :] = scratch[:n, :]
+        for i in range(n):
+            for k in range(7):
+                poly[i, k] = scratch[i, k]
     return n
 
 
@@ -326,7 +329,7 @@ def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
             poly[k, :4] = clip[v, :]
             poly[k, 4:] = 0.0
             poly[k, 4 + k] = 1.0
-        n = _clip_polygon(poly, 3, scratch, planes, gx, gy)
+        n = _clip_polygon(poly, np.int64(3), scratch, planes, gx, gy)  # one signature
         if n < 3:
             continue
         first = nv
