@@ -102,6 +102,9 @@ def test_bad_option_value_is_one_line_and_status_2(capsys):
     assert cli.main(["render", "--shadow-filter", "blurry"]) == 2
     line = error_line(capsys.readouterr().err)
     assert "blurry" in line and "msm16" in line  # the valid choices are listed
+    assert cli.main(["render", "--bogus"]) == 2  # named with the command's own help
+    line = error_line(capsys.readouterr().err)
+    assert "unrecognized arguments: --bogus" in line and "softrice render --help" in line
     assert cli.main(["render", "--cascades", "9"]) == 2
     assert "cascades must be a whole number from 1 to 8, got 9" in error_line(
         capsys.readouterr().err
@@ -299,9 +302,12 @@ def test_compile_notice_says_once_that_kernels_compile_and_nothing_when_cached()
         return 2 * x
 
     stream = io.StringIO()
-    with cli.CompileNotice(stream, seconds=12):
+    with cli.CompileNotice(stream, seconds=12) as notice:
+        assert cli.CompileNotice.active is notice and not notice.shown
         twice(1)  # compiles (int64)
         twice(1.5)  # compiles again (float64): still one line
+        assert notice.shown  # render's "done:" line then says its timings include compiling
+    assert cli.CompileNotice.active is None
     lines = stream.getvalue().splitlines()
     assert len(lines) == 1 and "compiling the Numba kernels" in lines[0] and "12 s" in lines[0]
     quiet = io.StringIO()

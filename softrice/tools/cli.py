@@ -162,7 +162,9 @@ def _frame_count(text: str) -> int:
     except ValueError:
         n = 0
     if not 1 <= n <= MAX_FRAMES:
-        raise argparse.ArgumentTypeError(f"must be a whole number in 1..{MAX_FRAMES}, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"frames must be a whole number from 1 to {MAX_FRAMES}, got {text!r}"
+        )
     return n
 
 
@@ -177,8 +179,9 @@ def _add_motion_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--frames", type=_frame_count, default=1, metavar="N",
                    help=f"frames to render, 1..{MAX_FRAMES} (default: 1, a still)")  # fmt: skip
     g.add_argument("--path", choices=SCENE_PATHS, default="strafe",
-                   help="dolly (forward), strafe (sideways), turn (a 1 degree yaw) or the "
-                   "scene's own [[keyframe]] cameras (TOML) (default: strafe)")  # fmt: skip
+                   help="dolly (forward), strafe (sideways), turn (a 1 degree yaw), sway "
+                   "(forward and back again) or the scene's own [[keyframe]] cameras (TOML) "
+                   "(default: strafe)")  # fmt: skip
 
 
 #: option -> (the option that decides whether it is used, the values for which it is used)
@@ -294,7 +297,11 @@ def parse(argv: list[str]) -> argparse.Namespace:
             preset = known.preset  # a bad name is reported by the full parser below
     defaults = render_defaults(preset)
     parser, render = _build(defaults, preset)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # named by the command they were given to, with that command's help
+        (render if args.command == "render" else parser).error(
+            f"unrecognized arguments: {' '.join(extra)}"
+        )
     if args.command == "render":
         # parse again with a marker as every default: what is not the marker was given
         marker = object()
@@ -385,6 +392,8 @@ class CompileNotice(event.Listener):
     Numba's ``numba:compile`` event, which fires only when a kernel is not in the cache.
     """
 
+    active: CompileNotice | None = None  # the notice listening now, if any
+
     def __init__(self, stream: TextIO | None = None, seconds: float = FIRST_COMPILE_S):
         self.stream = stream
         self.seconds = seconds
@@ -392,17 +401,19 @@ class CompileNotice(event.Listener):
 
     def __enter__(self) -> CompileNotice:
         event.register("numba:compile", self)
+        CompileNotice.active = self
         return self
 
     def __exit__(self, *exc) -> None:
         event.unregister("numba:compile", self)
+        CompileNotice.active = None
 
     def on_start(self, ev: event.Event) -> None:
         if not self.shown:
             self.shown = True
-            print(f"softrice: compiling the Numba kernels for the first run (about "
-                  f"{self.seconds:.0f} s on two cores; cached for the next runs)",
-                  file=self.stream or sys.stderr, flush=True)  # fmt: skip
+            print(f"softrice: compiling the Numba kernels this run needs (up to about "
+                  f"{self.seconds:.0f} s on two cores on a first run; they are cached for the "
+                  "next runs)", file=self.stream or sys.stderr, flush=True)  # fmt: skip
 
     def on_end(self, ev: event.Event) -> None:
         pass
@@ -586,12 +597,17 @@ def render_command(args: argparse.Namespace, progress: Progress | None = None) -
         raise ValueError(f"could not write to {args.out!r} ({e.strerror or e}); nothing was "
                          "left there: free some space or choose another --out") from e  # fmt: skip
     stages = ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in frame.timings.items())
+    notice = CompileNotice.active
+    if notice is not None and notice.shown:
+        stages += " (including the kernels' compilation)"
     if progress is not None:
         progress.finish(f"done: {stages}")
     out = Path(args.out).resolve()
     print(f"wrote {len(paths)} files to {out}/:")
     print("  " + " ".join(p.name for p in paths))
     print(f"the image: {out / 'image.png'}; every buffer: {out / 'contact_sheet.png'}")
+    if clip is not None:
+        print(f"the moving camera: {out / 'index.html'} ({out / 'animation.gif'})")
     return 0
 
 
