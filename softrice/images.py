@@ -337,9 +337,18 @@ def linear_to_srgb(x: ArrayLike) -> np.ndarray:
     >>> linear_to_srgb([0.0, 0.001, 0.2140, 1.0]).astype(float).round(3).tolist()
     [0.0, 0.013, 0.5, 1.0]
     """
-    v = _as_float(x, "x")
-    power = 1.055 * np.power(np.maximum(v, 0.0031308), 1.0 / 2.4) - 0.055
-    return np.where(v <= 0.0031308, 12.92 * v, power).astype(np.float32)
+    a = validation.real_array(x, "x")
+    out = np.empty(a.shape, np.float32)
+    flat, encoded = a.reshape(-1), out.reshape(-1)
+    for start in range(0, flat.size, _SRGB_BLOCK):  # float64 a block at a time: less memory
+        v = flat[start : start + _SRGB_BLOCK].astype(np.float64)
+        power = 1.055 * np.power(np.maximum(v, 0.0031308), 1.0 / 2.4) - 0.055
+        encoded[start : start + _SRGB_BLOCK] = np.where(v <= 0.0031308, 12.92 * v, power)
+    return out
+
+
+#: Values ``linear_to_srgb`` encodes at once (its float64 temporaries: 2 MB each).
+_SRGB_BLOCK = 1 << 18
 
 
 def srgb_to_linear(x: ArrayLike) -> np.ndarray:

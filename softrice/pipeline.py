@@ -121,6 +121,7 @@ def _cascade_summary(shadows: CascadeSet | None) -> list[dict[str, object]]:
             "near": c.near,
             "far": c.far,
             "skipped": bool(c.skipped),
+            "size": c.size,
             "casters": int(c.casters.size),
             "texel_m": c.texel_world,
             "depth_range_m": c.depth_range,
@@ -192,11 +193,13 @@ def _shadow_stage(
     if s.shadow_filter is None:
         lit = np.where(mask, 1.0, np.nan).astype(np.float32)
         return lit, np.full(mask.shape, -1, np.int8), None
-    progress(f"shadow maps: {s.partition}, {s.cascades} cascades of {s.shadow_size}² texels")
+    size = "auto" if s.shadow_size is None else s.shadow_size
+    progress(f"shadow maps: {s.partition}, {s.cascades} cascades of {size}² texels")
     shadows = build_cascades(
         scene, gbuffer, aspect, s.partition, s.cascades, s.shadow_size, lam=s.lam,
         stabilize=s.stabilize, splits=s.splits, blend=s.blend, samples=m.shadow_msaa,
         previous=previous, balance=s.balance, texel_shape=s.texel_shape,
+        shadow_size_max=s.shadow_size_max, shadow_density=s.shadow_density,
     )  # fmt: skip
     for stage, seconds in shadows.timings.items():  # fit, reduce, shadow_maps
         timings[stage if stage.startswith("shadow") else f"shadow_{stage}"] = seconds
@@ -277,7 +280,9 @@ def render(
     samples: int = 1,
     partition: str = "sdsm",
     cascades: int = 4,
-    shadow_size: int = 1024,
+    shadow_size: int | str | None = 1024,
+    shadow_size_max: int = 2048,
+    shadow_density: float = 16.0,
     shadow_filter: str | None = "pcf",
     obscurance: str | None = None,
     seed: int = 0,
@@ -395,6 +400,8 @@ def render(
     image = shade(gbuffer, scene.light, visibility, obscurance_buf, ambient=s.shading.ambient)
     timings["shading"] = time.perf_counter() - t
     settings = {"scene": scene.name, **s.record(), "obscurance_radius": radius}
+    if s.shadows.shadow_size is None:  # the chosen edge is each cascade's "size"
+        settings["shadow_size"] = "auto"
     frame = Frame(image, gbuffer, visibility, obscurance_buf, cascade, timings, settings,
                   raster, shadows)  # fmt: skip
     if msaa is not None:  # the edge fragments shaded and box-resolved (antialias.py)

@@ -126,7 +126,7 @@ class Option:
 
     def check(self, value: Any) -> Any:
         """``value`` checked against the row and in its canonical type (ValueError if not)."""
-        if value is None and self.auto:
+        if self.auto and (value is None or (isinstance(value, str) and value == "auto")):
             return None
         if self.objects and isinstance(value, self.objects):
             return value
@@ -213,6 +213,13 @@ OPTIONS: tuple[Option, ...] = (
            "texels", ("shadows",), 1, 8, applies=("shadow_filter", SHADOWED), metavar="N"),
     Option("shadow_size", int, 1024, "texels per side of each shadow map: larger is sharper "
            "and slower", ("shadows",), 16, 8192, applies=("shadow_filter", SHADOWED),
+           auto="the smallest multiple of 64 giving the median pixel of every cascade "
+           "shadow_density texels, at most shadow_size_max", metavar="TEXELS"),
+    Option("shadow_size_max", int, 2048, "the largest map shadow_size auto may choose",
+           ("shadows",), 64, 8192, applies=("shadow_size", ("auto", None)), metavar="TEXELS"),
+    Option("shadow_density", float, 16.0, "shadow-map texels per pixel shadow_size auto aims "
+           "at (16: one per sample of a 4 x 4 pixel-area truth; below, its RMSE grows)",
+           ("shadows",), 0.0, 4096.0, lo_open=True, applies=("shadow_size", ("auto", None)),
            metavar="TEXELS"),
     Option("blend", float, 0.0, "width of the fade between neighbouring cascades, as a "
            "fraction of a cascade (0 = a visible seam)", ("shadows",), 0.0, 0.5,
@@ -444,7 +451,9 @@ class ShadowSettings:
     shadow_filter: str | None
     partition: str
     cascades: int
-    shadow_size: int
+    shadow_size: int | None
+    shadow_size_max: int
+    shadow_density: float
     blend: float
     lam: float
     stabilize: str | Stabilization
@@ -598,16 +607,21 @@ def build(values: Mapping[str, Any] | None = None, **more: Any) -> Settings:
 #: of ``softrice tradeoff`` (see README, "Recommended settings"). "balanced" is what
 #: ``softrice render`` starts from: SDSM + MBVO. Every preset stabilises its cascades
 #: (``stabilize="full"``: in the motion family shimmer falls about tenfold on a strafe for
-#: no measurable error on a still frame).
+#: no measurable error on a still frame). fast and balanced take ``shadow_size="auto"`` up to
+#: the measured size: the same maps from 320x180 up, smaller ones for tiny images; accurate
+#: keeps 4096² (auto would cost it error at 320x180; benchmarks/RESULTS.md, "Start-up,
+#: memory and load").
 PRESETS: dict[str, dict[str, Any]] = {
     # the quickest on the fronts with pixel-area RMSE <= 0.15 and obscurance RMSE <= 0.05
     "fast": {
-        "partition": "sheared-sdsm", "cascades": 2, "shadow_size": 2048, "shadow_filter": "hard",
+        "partition": "sheared-sdsm", "cascades": 2, "shadow_size": "auto", "shadow_size_max": 2048,
+        "shadow_filter": "hard",
         "stabilize": "full", "obscurance": "ls", "obscurance_samples": 64,
     },
     # the knee of each front between fast and accurate
     "balanced": {
-        "partition": "sdsm", "cascades": 3, "shadow_size": 2048, "shadow_filter": "hard",
+        "partition": "sdsm", "cascades": 3, "shadow_size": "auto", "shadow_size_max": 2048,
+        "shadow_filter": "hard",
         "stabilize": "full", "obscurance": "mbvo", "obscurance_ramp": "sphere",
     },
     # the lowest errors of the sweep

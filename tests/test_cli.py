@@ -172,7 +172,8 @@ def test_no_options_mean_the_balanced_look():
     assert args.scene == "sushi-bar" and (args.width, args.height) == (1280, 720)
     # the balanced preset of the tradeoff report: SDSM + stabilised hard lookups + MBVO
     assert (kw["partition"], kw["shadow_filter"], kw["obscurance"]) == ("sdsm", "hard", "mbvo")
-    assert (kw["cascades"], kw["shadow_size"], kw["stabilize"]) == (3, 2048, "full")
+    assert (kw["cascades"], kw["shadow_size"], kw["stabilize"]) == (3, None, "full")  # auto
+    assert kw["shadow_size_max"] == 2048
     assert args.explicit == set()
 
 
@@ -184,7 +185,7 @@ def test_preset_sets_its_values(name):
             if key == "bias":
                 assert kw["bias"] == (value or Bias())
             else:
-                assert kw[key] == value, (name, key)
+                assert kw[key] == (None if value == "auto" else value), (name, key)  # auto: None
 
 
 def test_explicit_options_win_over_the_preset():

@@ -220,6 +220,16 @@ def test_srgb_matches_iec_61966_2_1_formula():
     np.testing.assert_allclose(im.srgb_to_linear(ref), ref_back, rtol=2e-7, atol=1e-9)
 
 
+def test_srgb_a_block_at_a_time_equals_the_formula_on_the_whole_array():
+    # 3 x 331 x 397 values span several blocks, with a partial last one; float64 like the formula
+    x = np.random.default_rng(3).uniform(-0.1, 1.2, (331, 397, 3)).astype(np.float32)
+    v = x.astype(np.float64)
+    ref = np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.maximum(v, 0.0031308) ** (1 / 2.4) - 0.055)
+    out = im.linear_to_srgb(x)
+    assert out.dtype == np.float32 and out.shape == x.shape
+    assert np.array_equal(out, ref.astype(np.float32))
+
+
 def test_srgb_threshold_continuity():
     t = 0.0031308
     below, above = np.nextafter(t, 0.0), np.nextafter(t, 1.0)

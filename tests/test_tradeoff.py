@@ -84,7 +84,9 @@ def test_each_family_has_its_rows(swept):
     # reduction) + the SDSM split schemes and texel shapes + reference
     n_moment = len(TINY.moment_filters)
     assert len(shadows) == (3 * 2 * 2 + 1 + len(TINY.pcf_variants) + 2 * n_moment + 2
-                            + len(TINY.sdsm_schemes) + 1)  # fmt: skip
+                            + len(TINY.sdsm_schemes) + len(TINY.auto_caps) + 1)  # fmt: skip
+    auto = next(r for r in shadows if "auto" in r["technique"])  # shadow_size="auto" rows
+    assert auto["render"]["shadow_size"] == "auto" and auto["render"]["shadow_size_max"] > 0
     variants = {r["technique"].split(" ", 2)[2] for r in shadows if "msm " in r["technique"]}
     assert variants >= {"msm hausdorff msaa1 blur0", "msm bleeding0.2 msaa1 blur0"}
     row = next(r for r in shadows if "hausdorff" in r["technique"])

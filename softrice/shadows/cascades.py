@@ -700,7 +700,7 @@ def build_cascades(
     aspect: float,
     partition: str = "sdsm",
     cascades: int = 4,
-    shadow_size: int = 1024,
+    shadow_size: int | str | None = 1024,
     lam: float = 0.5,
     stabilize: bool = False,
     splits: str = "log",
@@ -710,6 +710,8 @@ def build_cascades(
     previous: CascadeSet | None = None,
     balance: str = "depth",
     texel_shape: str = "square",
+    shadow_size_max: int = 2048,
+    shadow_density: float = 16.0,
 ) -> CascadeSet:
     """Fit and render the cascades of one frame (see the module docstring).
 
@@ -738,14 +740,18 @@ def build_cascades(
         How the frusta are fitted (module docstring).
     cascades : int, optional
         Number of partitions.
-    shadow_size : int, optional
-        Edge of every shadow map in texels.
+    shadow_size : int, "auto" or None, optional
+        Edge of every shadow map in texels; "auto" (or None): :func:`auto_shadow_size`,
+        at most ``shadow_size_max``.
     lam, stabilize, splits, pad_texels, samples, blend : optional
         See above.
     previous : CascadeSet or None, optional
         The last frame's cascades, for the hysteresis of ``stabilize``.
     balance, texel_shape : str, optional
         See above.
+    shadow_size_max, shadow_density : optional
+        The largest edge ``shadow_size="auto"`` may choose, and the texels per pixel it
+        aims at.
 
     Returns
     -------
@@ -821,15 +827,23 @@ def build_cascades(
     timings["reduce"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    result = []
+    boxes = []
     for i in range(m):
         near, far = float(split_depths[i]), float(split_depths[i + 1])
         if partition == "pssm":
             start = near if i == 0 else near - blend * (near - float(split_depths[i - 1]))
             corners = _apply(view, slice_corners(camera, aspect, start, far))
-            lo, hi = pssm_box(corners, shadow_size, steps.active)
+            boxes.append(pssm_box(corners, 0, steps.active))
         else:
-            lo, hi = s_lo[i].astype(np.float64), s_hi[i].astype(np.float64)
+            boxes.append((s_lo[i].astype(np.float64), s_hi[i].astype(np.float64)))
+    if shadow_size is None or (isinstance(shadow_size, str) and shadow_size == "auto"):
+        most = validation.integer(shadow_size_max, "shadow_size_max", 64, 8192)
+        density = validation.number(shadow_density, "shadow_density", 0.0, 4096.0, lo_open=True)
+        shadow_size = auto_shadow_size(samples_light, index, boxes, most, density, pad_texels,
+                                       square)  # fmt: skip
+    result = []
+    for i, (lo, hi) in enumerate(boxes):
+        near, far = float(split_depths[i]), float(split_depths[i + 1])
         cascade = Cascade(i, near, far, view, lo, hi, shadow_size, skipped=counts[i] == 0)
         if not cascade.skipped:
             lo, hi = pad_box(lo, hi, shadow_size, pad_texels, square)
@@ -840,6 +854,90 @@ def build_cascades(
         result.append(cascade)
     timings["shadow_maps"] = time.perf_counter() - t
     return CascadeSet(partition, split_depths, result, index, basis, view, timings)
+
+
+def auto_shadow_size(
+    samples_light: np.ndarray,
+    index: np.ndarray,
+    boxes: list[tuple[np.ndarray, np.ndarray]],
+    most: int = 2048,
+    texels_per_pixel: float = 1.0,
+    pad_texels: float = 3.0,
+    square: bool = True,
+    step: int = 64,
+) -> int:
+    """The smallest shadow-map edge (a multiple of ``step``) that gives the median pixel of
+    every cascade ``texels_per_pixel`` texels: the density the frame needs, at most ``most``.
+
+    SDSM's idea [1]_ turned on the map's size: a pixel's light-space footprint ``A`` (the
+    area between its right and lower neighbours, as in :func:`texel_density`) holds
+    ``A (S - 2 p)² / (e_x e_y)`` texels of a map of edge ``S`` over a box ``e_x`` by
+    ``e_y`` padded by ``p`` texels (:func:`pad_box`). ``k`` texels per pixel at the median
+    footprint ``A_m`` of each cascade need ``S >= 2 p + sqrt(k e_x e_y / A_m)``; the maps
+    share one size (lookups stack them), so the largest need wins, rounded up to a
+    multiple of ``step`` and clamped to ``[step, most]``. A smaller image has larger
+    footprints and gets smaller maps.
+
+    Parameters
+    ----------
+    samples_light : numpy.ndarray
+        (H, W, 3) every pixel's surface point in light space (NaN where empty).
+    index : numpy.ndarray
+        (H, W) each pixel's cascade, -1 where empty.
+    boxes : list of (numpy.ndarray, numpy.ndarray)
+        Each cascade's light-space ``(lo, hi)`` before padding.
+    most : int, optional
+        The largest edge to choose.
+    texels_per_pixel : float, optional
+        The density to reach at each cascade's median pixel (``render``'s
+        ``shadow_density``).
+    pad_texels : float, optional
+        The padding :func:`pad_box` adds on every side.
+    square : bool, optional
+        Whether the box is padded to a square (``texel_shape="square"``).
+    step : int, optional
+        The edge is a multiple of this, and at least this.
+
+    Returns
+    -------
+    int
+        The edge in texels.
+
+    References
+    ----------
+    .. [1] A. Lauritzen, M. Salvi and A. Lefohn, "Sample distribution shadow maps", I3D 2011.
+       https://doi.org/10.1145/1944745.1944761
+
+    Examples
+    --------
+    A 2 x 2 grid of pixels 0.1 m apart in a 6.4 m box wants 64 texels (plus 6 of padding):
+
+    >>> g = np.stack(np.meshgrid([0.0, 0.1], [0.0, 0.1]), -1)
+    >>> light = np.concatenate([g, np.zeros((2, 2, 1))], -1)
+    >>> box = (np.zeros(3), np.array([6.4, 6.4, 1.0]))
+    >>> auto_shadow_size(light, np.zeros((2, 2), np.int8), [box], most=4096)
+    128
+    >>> auto_shadow_size(light, np.zeros((2, 2), np.int8), [box], pad_texels=0)
+    64
+    >>> auto_shadow_size(light, np.zeros((2, 2), np.int8), [box], 4096, 16.0, pad_texels=0)
+    256
+    """
+    need, k = float(step), float(texels_per_pixel)
+    xy = samples_light[..., :2].astype(np.float64)
+    dx = xy[:-1, 1:] - xy[:-1, :-1]
+    dy = xy[1:, :-1] - xy[:-1, :-1]
+    here = index[:-1, :-1]
+    same = (here == index[:-1, 1:]) & (here == index[1:, :-1])
+    area = np.abs(dx[..., 0] * dy[..., 1] - dx[..., 1] * dy[..., 0])
+    for i, (lo, hi) in enumerate(boxes):
+        footprint = area[same & (here == i) & np.isfinite(area) & (area > 0)]
+        if footprint.size == 0:
+            continue
+        extent = np.maximum(np.asarray(hi[:2], np.float64) - lo[:2], 1e-12)
+        if square:
+            extent = np.full(2, extent.max())
+        need = max(need, 2 * pad_texels + np.sqrt(k * extent.prod() / np.median(footprint)))
+    return int(min(most, max(step, step * np.ceil(need / step))))
 
 
 def _previous_box(previous: CascadeSet | None, i: int, m: int) -> tuple | None:

@@ -103,9 +103,15 @@ def _group(o: Option) -> str:
     return o.stages[0] if len(o.stages) == 1 else "raster"
 
 
+def _words(decider: str, used: tuple) -> list[str]:
+    """How the command line writes ``used``: None of an option with an auto is "auto"."""
+    auto = bool(TABLE[decider].auto)
+    return list(dict.fromkeys("auto" if v is None and auto else spell(v) for v in used))
+
+
 def _help(o: Option, default: object) -> str:
     rule = used_with(o)
-    only = f"{'/'.join(spell(v) for v in rule[1])} only: " if rule else ""
+    only = f"{'/'.join(_words(*rule))} only: " if rule else ""
     shown = "auto" if default is None and o.auto else spell(default)
     valid = "" if o.choices else f"{o.describe(none='auto')}; "
     return f"{only}{o.help} ({valid}default: {shown})".replace("%", "%%")
@@ -212,11 +218,11 @@ def check_combinations(args: argparse.Namespace) -> None:
         reason = _unused_because(values, name)
         if reason is not None:
             decider, used = reason
-            shown = " or ".join(spell(v) for v in used)
+            shown = " or ".join(_words(decider, used))
             raise UsageError(
                 f"{_flag(name)} only matters with {_flag(decider)} {shown}, but "
                 f"{_flag(decider)} is {spell(values[decider])}: drop {_flag(name)} or choose "
-                f"{_flag(decider)} {spell(used[0])}"
+                f"{_flag(decider)} {_words(decider, used)[0]}"
             )
 
 

@@ -95,12 +95,18 @@ class ShadowGroup:
 
     partition: str
     cascades: int
-    size: int
+    size: int | str  # "auto": shadow_size="auto" up to size_max
     msaa: int
     filters: list[ShadowFilter]
     splits: str = "log"
     balance: str = "depth"
     texel_shape: str = "square"
+    size_max: int = 2048  # shadow_size_max, when size is "auto"
+
+    @property
+    def size_label(self) -> str:
+        """``1024²``, or ``auto≤2048²`` for ``shadow_size="auto"``."""
+        return f"auto≤{self.size_max}²" if self.size == "auto" else f"{self.size}²"
 
     @property
     def options(self) -> dict:
@@ -131,6 +137,9 @@ def shadow_groups(sweep: Sweep) -> list[ShadowGroup]:
     for scheme in sweep.sdsm_schemes:  # split schemes and texel shapes, hard lookups
         group = ShadowGroup("sdsm", fc, fs, 1, [ShadowFilter("hard")], *scheme)
         groups.setdefault(("sdsm", fc, fs, 1, *scheme), group)
+    for cap in sweep.auto_caps:  # the smallest maps the frame needs, hard lookups
+        hard = [ShadowFilter("hard")]
+        groups[("sdsm", fc, "auto", cap)] = ShadowGroup("sdsm", fc, "auto", 1, hard, size_max=cap)
     for msaa in sweep.msaa:
         key = ("sdsm", fc, fs, msaa, *plain)
         group = groups.setdefault(key, ShadowGroup("sdsm", fc, fs, msaa, []))
@@ -185,7 +194,7 @@ def _run_group(view: View, g: ShadowGroup):
 
     shadows = build_cascades(
         view.scene, view.gbuffer, view.aspect, g.partition, g.cascades, g.size, samples=g.msaa,
-        splits=g.splits, balance=g.balance, texel_shape=g.texel_shape,
+        splits=g.splits, balance=g.balance, texel_shape=g.texel_shape, shadow_size_max=g.size_max,
     )  # fmt: skip
     shared = {k: shadows.timings.get(k, 0.0) for k in ("fit", "reduce", "shadow_maps")}
     out = []
@@ -264,9 +273,11 @@ def shadows_family(view: View, sweep: Sweep, progress) -> list[dict]:
         shadows, results = _run_group(view, g)  # warm-up: its output gives the errors
         density = {**density_of(view.gbuffer, shadows), **fill_of(view.gbuffer, shadows)}
         for f, (vis, _) in zip(g.filters, results, strict=True):
-            label = f"{g.scheme} {g.cascades}x{g.size}² {f.label(g.msaa)}"
+            label = f"{g.scheme} {g.cascades}x{g.size_label} {f.label(g.msaa)}"
             params = {"partition": g.partition, "cascades": g.cascades, "shadow_size": g.size,
                       "shadow_filter": f.name, "shadow_msaa": g.msaa, **g.options}  # fmt: skip
+            if g.size == "auto":
+                params["shadow_size_max"] = g.size_max
             render = True  # a preset cannot set bias: rows with one are not offered
             if f.name == "pcf":
                 params.update(pcf_kernel=f.kernel, pcf_radius=f.radius)
@@ -281,7 +292,9 @@ def shadows_family(view: View, sweep: Sweep, progress) -> list[dict]:
             errors = {**view_errors(vis, view), **density}
             render = None if render is False else dict(params)
             rows.append(make_row("shadows", label, params, errors, render=render))
-        progress("shadows", i + 1, len(groups) + sweep.reps, f"warm-up {g.partition} {g.size}²")
+        progress(
+            "shadows", i + 1, len(groups) + sweep.reps, f"warm-up {g.partition} {g.size_label}"
+        )
 
     def group_task(g: ShadowGroup) -> Callable[[], dict]:
         return lambda: {j: st for j, (_, st) in enumerate(_run_group(view, g)[1])}

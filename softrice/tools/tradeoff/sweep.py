@@ -46,6 +46,7 @@ class Sweep:
     soft_rays: int = 16  # rays over the sun's disk per pixel of the soft truth
     filter_cascades: int = 4  # the filter grid runs SDSM with these cascades and map size
     filter_size: int = 1024
+    auto_caps: tuple[int, ...] = (1024,)  # shadow_size="auto" rows, one per shadow_size_max
     # SDSM (splits, balance, texel_shape) variants, hard lookups at the filter grid's maps
     sdsm_schemes: tuple[tuple[str, str, str], ...] = (
         ("adaptive", "depth", "square"), ("adaptive", "samples", "square"),
@@ -93,7 +94,7 @@ class Sweep:
         """1-4 cascades, 256²-4096² maps, blur 0-2, MSAA 1 and 4, LS 1-1000, 5 rounds."""
         full = cls(
             width=width, height=height, reps=5, cascades=(1, 2, 3, 4),
-            map_sizes=(256, 512, 1024, 2048, 4096),
+            map_sizes=(256, 512, 1024, 2048, 4096), auto_caps=(2048, 4096),
             pcf=(("poisson", 1.0), ("poisson", 1.5), ("poisson", 3.0), ("box", 1.0),
                  ("box", 2.0)),
             blurs=(0.0, 1.0, 2.0), msaa=(1, 4),
