@@ -15,6 +15,7 @@ Usage::
     python benchmarks/render.py                  # 3 presets x 1280x720, 1920x1080, 3 reps
     python benchmarks/render.py --quick          # 1280x720 only, 1 rep
     python benchmarks/render.py --reps 5 --markdown
+    python benchmarks/render.py --quick --presets fast,balanced --reps 3 --json out.json
 
 Errors against ground truth for these settings are measured by ``softrice tradeoff``
 (shadows, obscurance, precision). Timings are wall-clock and never part of the tests.
@@ -24,6 +25,7 @@ Results: benchmarks/RESULTS.md.
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import time
@@ -95,10 +97,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="1280x720 only, 1 rep")
     p.add_argument("--reps", type=int, default=None, help="timed renders per setting (3)")
     p.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    p.add_argument("--presets", default=",".join(PRESETS), help="comma-separated (all)")
+    p.add_argument("--json", type=Path, help="also write every timing to this file")
     args = p.parse_args(argv)
     reps = args.reps or (1 if args.quick else 3)
     sizes = SIZES[:1] if args.quick else SIZES
-    settings = [(preset, size) for size in sizes for preset in PRESETS]
+    presets = args.presets.split(",")
+    if unknown := set(presets) - set(PRESETS):
+        p.error(f"--presets: unknown {sorted(unknown)}, valid: {', '.join(PRESETS)}")
+    settings = [(preset, size) for size in sizes for preset in presets]
     print(f"cpu: {cpu_model()}, numba threads: {numba.get_num_threads()}, "
           f"load average: {load_average()}")  # fmt: skip
     for preset in PRESETS:
@@ -108,6 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nseconds per stage (median of {reps}), sushi bar "
           f"({scene.merged().triangle_count:,} triangles):")  # fmt: skip
     print(table(results, args.markdown))
+    if args.json:
+        rows = [{"preset": k[0], "size": list(k[1]), **r} for k, r in results.items()]
+        args.json.write_text(json.dumps({"load": load_average(), "results": rows}, indent=1))
     print(f"\nload average at the end: {load_average()}")
     return 0
 

@@ -240,59 +240,62 @@ def _interpolate(
                 continue
             b0, b1, b2 = bary[row, col, 0], bary[row, col, 1], bary[row, col, 2]
             i0, i1, i2 = faces[t, 0], faces[t, 1], faces[t, 2]
-            p = np.empty(3)
-            n = np.empty(3)
-            for c in range(3):
-                p[c] = b0 * positions[i0, c] + b1 * positions[i1, c] + b2 * positions[i2, c]
-                n[c] = face_normals[t, c]
+            px = _blend(b0, b1, b2, positions, i0, i1, i2, 0)
+            py = _blend(b0, b1, b2, positions, i0, i1, i2, 1)
+            pz = _blend(b0, b1, b2, positions, i0, i1, i2, 2)
+            fx, fy, fz = face_normals[t, 0], face_normals[t, 1], face_normals[t, 2]
+            nx, ny, nz = fx, fy, fz
             if smooth[t]:
-                ns = np.empty(3)
-                for c in range(3):
-                    ns[c] = (
-                        b0 * vertex_normals[i0, c]
-                        + b1 * vertex_normals[i1, c]
-                        + b2 * vertex_normals[i2, c]
-                    )
-                length = np.sqrt(ns[0] ** 2 + ns[1] ** 2 + ns[2] ** 2)
+                sx = _blend(b0, b1, b2, vertex_normals, i0, i1, i2, 0)
+                sy = _blend(b0, b1, b2, vertex_normals, i0, i1, i2, 1)
+                sz = _blend(b0, b1, b2, vertex_normals, i0, i1, i2, 2)
+                length = np.sqrt(sx**2 + sy**2 + sz**2)
                 if length > 1e-12:  # opposite normals can cancel: keep the face normal
-                    for c in range(3):
-                        n[c] = ns[c] / length
+                    nx, ny, nz = sx / length, sy / length, sz / length
             # two-sided surfaces: the face (geometric) normal decides which side the camera
             # sees, the interpolated normal would flip at silhouettes
-            facing = sum([face_normals[t, c] * (eye[c] - p[c]) for c in range(3)])
+            facing = fx * (eye[0] - px) + fy * (eye[1] - py) + fz * (eye[2] - pz)
             sign = -1.0 if facing < 0.0 else 1.0
-            for c in range(3):
-                n[c] *= sign
+            nx, ny, nz = nx * sign, ny * sign, nz * sign
             if smooth[t]:
-                _bend_toward_eye(n, p, eye, sign, face_normals[t])
+                nx, ny, nz = _bend_toward_eye(nx, ny, nz, px, py, pz, eye, sign, fx, fy, fz)
             k = face_mesh[t]
+            position[row, col, 0] = px
+            position[row, col, 1] = py
+            position[row, col, 2] = pz
+            normal[row, col, 0] = nx
+            normal[row, col, 1] = ny
+            normal[row, col, 2] = nz
             for c in range(3):
-                position[row, col, c] = p[c]
-                normal[row, col, c] = n[c]
                 albedo[row, col, c] = mesh_albedo[k, c]
-            view_depth[row, col] = -(view[2, 0] * p[0] + view[2, 1] * p[1] + view[2, 2] * p[2]
+            view_depth[row, col] = -(view[2, 0] * px + view[2, 1] * py + view[2, 2] * pz
                                      + view[2, 3])  # fmt: skip
             mesh[row, col] = k
 
 
-@njit(cache=True)
-def _bend_toward_eye(n, p, eye, sign, face_normal):
+@njit(cache=True, inline="always")
+def _blend(b0, b1, b2, values, i0, i1, i2, c):
+    """Component ``c`` of the barycentric blend of the vertex values ``i0, i1, i2``."""
+    return b0 * values[i0, c] + b1 * values[i1, c] + b2 * values[i2, c]
+
+
+@njit(cache=True, inline="always")
+def _bend_toward_eye(nx, ny, nz, px, py, pz, eye, sign, fx, fy, fz):
     """A smooth normal that faces away from the eye (a coarse silhouette) is turned until it
     just faces it, ``n - (n . v) v + GRAZING v`` normalised (v toward the eye): the nearest
     normal that is seen; where that vanishes, the face normal."""
-    v = np.empty(3)
-    for c in range(3):
-        v[c] = eye[c] - p[c]
-    length = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    vx, vy, vz = eye[0] - px, eye[1] - py, eye[2] - pz
+    length = np.sqrt(vx**2 + vy**2 + vz**2)
     if length <= 0.0:
-        return
-    for c in range(3):
-        v[c] /= length
-    n_dot_v = n[0] * v[0] + n[1] * v[1] + n[2] * v[2]
+        return nx, ny, nz
+    vx, vy, vz = vx / length, vy / length, vz / length
+    n_dot_v = nx * vx + ny * vy + nz * vz
     if n_dot_v >= 0.0:
-        return
-    for c in range(3):
-        n[c] += (GRAZING - n_dot_v) * v[c]
-    length = np.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
-    for c in range(3):
-        n[c] = n[c] / length if length > 1e-6 else sign * face_normal[c]
+        return nx, ny, nz
+    nx += (GRAZING - n_dot_v) * vx
+    ny += (GRAZING - n_dot_v) * vy
+    nz += (GRAZING - n_dot_v) * vz
+    length = np.sqrt(nx**2 + ny**2 + nz**2)
+    if length > 1e-6:
+        return nx / length, ny / length, nz / length
+    return sign * fx, sign * fy, sign * fz

@@ -319,16 +319,19 @@ def _two_sum(a, b):
 
 
 @njit(cache=True, inline="always")
-def _two_prod(a, b):
-    """``a * b`` as the float64 ``p`` and its exact rounding error ``e`` (Dekker's product,
-    splitting each factor into two 26-bit halves)."""
-    p = a * b
-    t = 134217729.0 * a  # 2^27 + 1
+def _split(a):
+    """``a`` as ``a_hi + a_lo``, each half with at most 26 significant bits (Veltkamp's
+    split by ``2^27 + 1``)."""
+    t = 134217729.0 * a
     a_hi = t - (t - a)
-    a_lo = a - a_hi
-    t = 134217729.0 * b
-    b_hi = t - (t - b)
-    b_lo = b - b_hi
+    return a_hi, a - a_hi
+
+
+@njit(cache=True, inline="always")
+def _two_prod(a, a_hi, a_lo, b, b_hi, b_lo):
+    """``a * b`` as the float64 ``p`` and its exact rounding error ``e`` (Dekker's product),
+    from the factors' halves by :func:`_split` (a factor used many times is split once)."""
+    p = a * b
     return p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo
 
 
@@ -341,12 +344,18 @@ def _dd_add(a_hi, a_lo, b_hi, b_lo):
     return hi, e - (hi - s)
 
 
+#: Columns per task of the SAT's column pass: each task walks down its block of columns a
+#: row at a time, so it reads memory in order (a task per column would stride by a row).
+_SAT_BLOCK = 32
+
+
 @njit(cache=True, parallel=True)
 def _sat_kernel(channels, hi, lo):
     """Summed-area table of ``channels`` (H, W, C) into ``hi + lo`` (H + 1, W + 1, C), whose
     entry ``[y, x]`` is the sum over ``[:y, :x]``, as double-double numbers: first the prefix
-    sums of each row (rows in parallel), then those summed down each column (columns in
-    parallel). Each entry is one fixed sequence of operations, whatever the thread count."""
+    sums of each row (rows in parallel), then those summed down each column (blocks of
+    columns in parallel). Each entry is one fixed sequence of operations, whatever the thread
+    count."""
     height, width, n_ch = channels.shape
     for i in prange(height):
         for c in range(n_ch):
@@ -355,12 +364,15 @@ def _sat_kernel(channels, hi, lo):
                 h, w = _dd_add(h, w, channels[i, j, c], 0.0)
                 hi[i + 1, j + 1, c] = h
                 lo[i + 1, j + 1, c] = w
-    for j in prange(1, width + 1):
-        for c in range(n_ch):
-            for i in range(1, height + 1):
-                h, w = _dd_add(hi[i - 1, j, c], lo[i - 1, j, c], hi[i, j, c], lo[i, j, c])
-                hi[i, j, c] = h
-                lo[i, j, c] = w
+    for block in prange((width + _SAT_BLOCK - 1) // _SAT_BLOCK):
+        j0 = 1 + block * _SAT_BLOCK
+        j1 = min(j0 + _SAT_BLOCK, width + 1)
+        for i in range(1, height + 1):
+            for j in range(j0, j1):
+                for c in range(n_ch):
+                    h, w = _dd_add(hi[i - 1, j, c], lo[i - 1, j, c], hi[i, j, c], lo[i, j, c])
+                    hi[i, j, c] = h
+                    lo[i, j, c] = w
 
 
 @njit(cache=True, inline="always")
@@ -395,6 +407,9 @@ def _box_kernel(channels, hi, lo, half, out):
         wy = np.empty(3)
         x_hi = np.empty((4, 3))  # SAT differences along x at the 4 y nodes (double-double)
         x_lo = np.empty((4, 3))
+        n = np.empty((3, 3))  # texels per rectangle, and their split (for TwoProd)
+        n_hi = np.empty((3, 3))
+        n_lo = np.empty((3, 3))
         for j in range(width):
             a = half[i, j]
             if not (a == a):
@@ -410,8 +425,13 @@ def _box_kernel(channels, hi, lo, half, out):
             _axis_pieces(x0, x1, nx, wx)
             _axis_pieces(y0, y1, ny, wy)
             area = (x1 - x0) * (y1 - y0)
+            for q in range(3):
+                for p in range(3):
+                    n[q, p] = float((nx[p + 1] - nx[p]) * (ny[q + 1] - ny[q]))
+                    n_hi[q, p], n_lo[q, p] = _split(n[q, p])
             for c in range(n_ch):
                 v = channels[i, j, c]
+                v_hi, v_lo = _split(v)
                 for q in range(4):
                     for p in range(3):
                         x_hi[q, p], x_lo[q, p] = _dd_add(
@@ -424,8 +444,9 @@ def _box_kernel(channels, hi, lo, half, out):
                         b_hi, b_lo = _dd_add(
                             x_hi[q + 1, p], x_lo[q + 1, p], -x_hi[q, p], -x_lo[q, p]
                         )
-                        n = float((nx[p + 1] - nx[p]) * (ny[q + 1] - ny[q]))
-                        nv_hi, nv_lo = _two_prod(n, v)
+                        nv_hi, nv_lo = _two_prod(
+                            n[q, p], n_hi[q, p], n_lo[q, p], v, v_hi, v_lo
+                        )
                         d_hi, d_lo = _dd_add(b_hi, b_lo, -nv_hi, -nv_lo)
                         deviation += wx[p] * wy[q] * (d_hi + d_lo)
                 out[i, j, c] = v + deviation / area

@@ -121,7 +121,7 @@ def _pixel(depth, i, j, d, r_px, big_r, p, v, c, s, expected):
         col, row = math.floor(x), math.floor(y)
         den += v[k]
         kept += 1
-        z_s = depth[row, col]
+        z_s = float(depth[row, col])
         if not math.isnan(z_s):
             half = v[k] * big_r
             num += v[k] * min(max((d + half - z_s) / (2.0 * half), 0.0), 1.0)
@@ -137,7 +137,7 @@ def _kernel(depth, big_r, focal, patterns, seed, rotate, expected, out):
     for chunk in prange(_CHUNKS):
         for i in range(chunk, height, _CHUNKS):
             for j in range(width):
-                d = depth[i, j]
+                d = float(depth[i, j])
                 if math.isnan(d):
                     out[i, j] = np.nan
                     continue
@@ -197,7 +197,10 @@ def line_sampling(
     >>> bool(line_sampling(d, 0.5, 60.0, samples=8, normalization="expected")[4, 5] != 0.5)
     True
     """
-    depth = np.ascontiguousarray(check_view_depth(view_depth), dtype=np.float64)
+    depth = check_view_depth(view_depth)
+    # float32 depths stay float32 (half the memory the samples gather from; the kernel
+    # widens each one to float64 exactly, so the result is the same)
+    depth = np.ascontiguousarray(depth, dtype=np.float32 if depth.dtype == np.float32 else np.float64)
     big_r = check_radius(radius)
     focal = focal_pixels(depth.shape[0], check_fov(fov_y))
     if not isinstance(rotate, (bool, np.bool_)):
