@@ -444,9 +444,7 @@ def _box_kernel(channels, hi, lo, half, out):
                         b_hi, b_lo = _dd_add(
                             x_hi[q + 1, p], x_lo[q + 1, p], -x_hi[q, p], -x_lo[q, p]
                         )
-                        nv_hi, nv_lo = _two_prod(
-                            n[q, p], n_hi[q, p], n_lo[q, p], v, v_hi, v_lo
-                        )
+                        nv_hi, nv_lo = _two_prod(n[q, p], n_hi[q, p], n_lo[q, p], v, v_hi, v_lo)
                         d_hi, d_lo = _dd_add(b_hi, b_lo, -nv_hi, -nv_lo)
                         deviation += wx[p] * wy[q] * (d_hi + d_lo)
                 out[i, j, c] = v + deviation / area

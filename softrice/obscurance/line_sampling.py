@@ -200,7 +200,8 @@ def line_sampling(
     depth = check_view_depth(view_depth)
     # float32 depths stay float32 (half the memory the samples gather from; the kernel
     # widens each one to float64 exactly, so the result is the same)
-    depth = np.ascontiguousarray(depth, dtype=np.float32 if depth.dtype == np.float32 else np.float64)
+    stored = np.float32 if depth.dtype == np.float32 else np.float64
+    depth = np.ascontiguousarray(depth, dtype=stored)
     big_r = check_radius(radius)
     focal = focal_pixels(depth.shape[0], check_fov(fov_y))
     if not isinstance(rotate, (bool, np.bool_)):
