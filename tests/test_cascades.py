@@ -117,6 +117,23 @@ def test_empty_partitions_are_skipped():
     assert used.isdisjoint({c.index for c in skipped})
 
 
+def test_triangle_boxes_are_the_min_and_max_of_each_face_s_corners():
+    rng = np.random.default_rng(4)
+    points = rng.normal(size=(37, 3)) * [1.0, 10.0, 1e-3]
+    points[11, 2] = np.nan  # a NaN corner makes that coordinate of its faces NaN
+    faces = rng.integers(0, 37, size=(53, 3))
+    faces[0] = [11, 2, 3]
+    lo, hi = C.triangle_boxes(points, faces)
+    corners = [[points[v] for v in f] for f in faces]
+    expect_lo = [[min(c[k] for c in cs) if not any(np.isnan(c[k]) for c in cs) else np.nan
+                  for k in range(3)] for cs in corners]  # fmt: skip
+    expect_hi = [[max(c[k] for c in cs) if not any(np.isnan(c[k]) for c in cs) else np.nan
+                  for k in range(3)] for cs in corners]  # fmt: skip
+    np.testing.assert_array_equal(lo, expect_lo)
+    np.testing.assert_array_equal(hi, expect_hi)
+    assert np.isnan(lo[0, 2]) and not np.isnan(lo[0, :2]).any()
+
+
 def test_sheared_light_space_flattens_the_ground():
     basis = sr.lightspace.light_basis((-0.4, -1.0, -0.3), (0.0, -0.3, -1.0))
     shear = C.shear_matrix(basis)

@@ -268,6 +268,18 @@ def test_line_sampling_equals_a_numpy_brute_force():
                 np.testing.assert_allclose(ls, expect, rtol=0, atol=1e-7)
 
 
+def test_float32_depths_give_the_bits_of_the_same_depths_in_float64():
+    # the kernel gathers from float32 depths as stored and widens each one exactly
+    d = heightfield(13, 17, seed=3).astype(np.float32)
+    d[4, 5] = np.nan
+    for norm in ("ratio", "expected"):
+        narrow = line_sampling(d, 0.6, FOV, samples=33, seed=5, normalization=norm)
+        wide = line_sampling(d.astype(np.float64), 0.6, FOV, samples=33, seed=5,
+                             normalization=norm)  # fmt: skip
+        assert narrow.tobytes() == wide.tobytes()
+        assert np.isnan(narrow[4, 5]) and np.isfinite(narrow).sum() > 100
+
+
 def pits(n=5, spacing=9, depth=0.3):
     """A plane at 2 m with n x n pits of 3 x 3 texels, ``depth`` deep, ``spacing`` apart."""
     size = n * spacing
