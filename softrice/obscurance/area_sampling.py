@@ -358,12 +358,11 @@ def _sat_kernel(channels, hi, lo):
     count."""
     height, width, n_ch = channels.shape
     for i in prange(height):
-        for c in range(n_ch):
-            h, w = 0.0, 0.0
-            for j in range(width):
-                h, w = _dd_add(h, w, channels[i, j, c], 0.0)
-                hi[i + 1, j + 1, c] = h
-                lo[i + 1, j + 1, c] = w
+        for j in range(width):  # the channels' running sums side by side (hi[i + 1, 0] = 0)
+            for c in range(n_ch):
+                hi[i + 1, j + 1, c], lo[i + 1, j + 1, c] = _dd_add(
+                    hi[i + 1, j, c], lo[i + 1, j, c], channels[i, j, c], 0.0
+                )
     for block in prange((width + _SAT_BLOCK - 1) // _SAT_BLOCK):
         j0 = 1 + block * _SAT_BLOCK
         j1 = min(j0 + _SAT_BLOCK, width + 1)
@@ -405,11 +404,13 @@ def _box_kernel(channels, hi, lo, half, out):
         ny = np.empty(4, np.int64)
         wx = np.empty(3)
         wy = np.empty(3)
-        x_hi = np.empty((4, 3))  # SAT differences along x at the 4 y nodes (double-double)
-        x_lo = np.empty((4, 3))
-        n = np.empty((3, 3))  # texels per rectangle, and their split (for TwoProd)
-        n_hi = np.empty((3, 3))
-        n_lo = np.empty((3, 3))
+        # SAT differences along x at the 4 y nodes (double-double), every channel at once:
+        # the channels of a table entry are adjacent in memory
+        x_hi = np.empty((4, 3, n_ch))
+        x_lo = np.empty((4, 3, n_ch))
+        v_hi = np.empty(n_ch)  # the pixel's values, split once for TwoProd
+        v_lo = np.empty(n_ch)
+        deviation = np.empty(n_ch)
         for j in range(width):
             a = half[i, j]
             if not (a == a):
@@ -425,29 +426,30 @@ def _box_kernel(channels, hi, lo, half, out):
             _axis_pieces(x0, x1, nx, wx)
             _axis_pieces(y0, y1, ny, wy)
             area = (x1 - x0) * (y1 - y0)
+            for c in range(n_ch):
+                v_hi[c], v_lo[c] = _split(channels[i, j, c])
+                deviation[c] = 0.0
+            for q in range(4):
+                for p in range(3):
+                    y, x_a, x_b = ny[q], nx[p], nx[p + 1]
+                    for c in range(n_ch):
+                        x_hi[q, p, c], x_lo[q, p, c] = _dd_add(
+                            hi[y, x_b, c], lo[y, x_b, c], -hi[y, x_a, c], -lo[y, x_a, c]
+                        )
             for q in range(3):
                 for p in range(3):
-                    n[q, p] = float((nx[p + 1] - nx[p]) * (ny[q + 1] - ny[q]))
-                    n_hi[q, p], n_lo[q, p] = _split(n[q, p])
-            for c in range(n_ch):
-                v = channels[i, j, c]
-                v_hi, v_lo = _split(v)
-                for q in range(4):
-                    for p in range(3):
-                        x_hi[q, p], x_lo[q, p] = _dd_add(
-                            hi[ny[q], nx[p + 1], c], lo[ny[q], nx[p + 1], c],
-                            -hi[ny[q], nx[p], c], -lo[ny[q], nx[p], c],
-                        )  # fmt: skip
-                deviation = 0.0
-                for q in range(3):
-                    for p in range(3):
+                    n = float((nx[p + 1] - nx[p]) * (ny[q + 1] - ny[q]))
+                    n_hi, n_lo = _split(n)
+                    for c in range(n_ch):
                         b_hi, b_lo = _dd_add(
-                            x_hi[q + 1, p], x_lo[q + 1, p], -x_hi[q, p], -x_lo[q, p]
-                        )
-                        nv_hi, nv_lo = _two_prod(n[q, p], n_hi[q, p], n_lo[q, p], v, v_hi, v_lo)
+                            x_hi[q + 1, p, c], x_lo[q + 1, p, c], -x_hi[q, p, c], -x_lo[q, p, c]
+                        )  # fmt: skip
+                        v = channels[i, j, c]
+                        nv_hi, nv_lo = _two_prod(n, n_hi, n_lo, v, v_hi[c], v_lo[c])
                         d_hi, d_lo = _dd_add(b_hi, b_lo, -nv_hi, -nv_lo)
-                        deviation += wx[p] * wy[q] * (d_hi + d_lo)
-                out[i, j, c] = v + deviation / area
+                        deviation[c] += wx[p] * wy[q] * (d_hi + d_lo)
+            for c in range(n_ch):
+                out[i, j, c] = channels[i, j, c] + deviation[c] / area
 
 
 def box_means(channels: np.ndarray, half_width: np.ndarray) -> np.ndarray:
