@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit, prange
 
 from softrice import transforms, validation
 from softrice.raster import rasterize
@@ -476,24 +475,8 @@ def triangle_boxes(points_light: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     >>> [a.tolist() for a in triangle_boxes(points, np.array([[0, 1, 2]]))]
     [[[0.0, 0.0, -1.0]], [[2.0, 3.0, 0.0]]]
     """
-    points = np.ascontiguousarray(points_light)
-    faces = np.ascontiguousarray(faces)
-    lo = np.empty((len(faces), 3), points.dtype)
-    hi = np.empty((len(faces), 3), points.dtype)
-    _face_boxes(points, faces, lo, hi)
-    return lo, hi
-
-
-@njit(cache=True, parallel=True)
-def _face_boxes(points, faces, lo, hi):
-    """``lo[t], hi[t]`` = the per-axis min and max of face ``t``'s three corners, in one
-    pass (no (M, 3, 3) gather); NaN propagates as in ``numpy.min``."""
-    for t in prange(faces.shape[0]):
-        i0, i1, i2 = faces[t, 0], faces[t, 1], faces[t, 2]
-        for c in range(3):
-            a, b, d = points[i0, c], points[i1, c], points[i2, c]
-            lo[t, c] = np.minimum(np.minimum(a, b), d)
-            hi[t, c] = np.maximum(np.maximum(a, b), d)
+    corners = points_light[faces]  # (M, 3, 3)
+    return corners.min(axis=1), corners.max(axis=1)
 
 
 def render_cascade(
