@@ -7,7 +7,8 @@ cache — that first-call time is reported as ``first``), then ``--reps`` timed 
 rounds (every setting once per round, so a burst of load from other processes hits all
 settings alike). It prints, per setting, the median seconds of every stage of
 ``frame.timings`` (camera raster, G-buffer, shadow fit / reduce / maps / filter / lookup,
-obscurance, shading), the median and min-max of the whole frame, and the ratio of the whole
+obscurance, shading), the median and min-max of the whole frame, its median CPU seconds
+(every thread's; steadier than wall time on a loaded machine), and the ratio of the whole
 frame to the baseline measured in the same run (balanced at 1280x720).
 
 Usage::
@@ -49,22 +50,24 @@ STAGES = (
 
 
 def _render(scene, preset: str, size: tuple[int, int]):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     frame = sr.render(scene, *size, **PRESETS[preset])
-    return frame, time.perf_counter() - t0
+    cpu = time.process_time() - c0  # every thread's CPU time: steadier under load
+    return frame, time.perf_counter() - t0, cpu
 
 
 def measure(scene, settings, reps: int) -> dict:
     """{setting: {"first": s, "frames": [s], "stages": {stage: [s]}}}"""
     results = {}
     for preset, size in settings:
-        _, first = _render(scene, preset, size)
-        results[(preset, size)] = {"first": first, "frames": [], "stages": {}}
+        _, first, _ = _render(scene, preset, size)
+        results[(preset, size)] = {"first": first, "frames": [], "cpu": [], "stages": {}}
     for _ in range(reps):
         for key in settings:
-            frame, total = _render(scene, *key)
+            frame, total, cpu = _render(scene, *key)
             r = results[key]
             r["frames"].append(total)
+            r["cpu"].append(cpu)
             for stage, seconds in frame.timings.items():
                 r["stages"].setdefault(stage, []).append(seconds)
     return results
@@ -78,7 +81,7 @@ def _stage_names(results: dict) -> list[str]:
 def table(results: dict, markdown: bool) -> str:
     stages = _stage_names(results)
     base = statistics.median(results[BASELINE]["frames"]) if BASELINE in results else float("nan")
-    head = ["preset", "size", *stages, "frame", "min-max", "vs balanced 720p", "first"]
+    head = ["preset", "size", *stages, "frame", "min-max", "cpu", "vs balanced 720p", "first"]
     body = []
     for (preset, (w, h)), r in results.items():
         med = {s: statistics.median(v) for s, v in r["stages"].items()}
@@ -87,6 +90,7 @@ def table(results: dict, markdown: bool) -> str:
             preset, f"{w}x{h}",
             *[f"{med[s]:.3f}" if s in med else "—" for s in stages],
             f"{frame:.2f}", f"{min(r['frames']):.2f}-{max(r['frames']):.2f}",
+            f"{statistics.median(r['cpu']):.2f}",
             ratio(frame, base), f"{r['first']:.1f}",
         ])  # fmt: skip
     return format_table(head, body, markdown)
