@@ -7,7 +7,8 @@ cache — that first-call time is reported as ``first``), then ``--reps`` timed 
 rounds (every setting once per round, so a burst of load from other processes hits all
 settings alike). It prints, per setting, the median seconds of every stage of
 ``frame.timings`` (camera raster, G-buffer, shadow fit / reduce / maps / filter / lookup,
-obscurance, shading), the median and min-max of the whole frame, and the ratio of the whole
+obscurance, shading), the median and min-max of the whole frame, its median CPU seconds
+(every thread's; steadier than wall time on a loaded machine), and the ratio of the whole
 frame to the baseline measured in the same run (balanced at 1280x720).
 
 Usage::
@@ -15,6 +16,7 @@ Usage::
     python benchmarks/render.py                  # 3 presets x 1280x720, 1920x1080, 3 reps
     python benchmarks/render.py --quick          # 1280x720 only, 1 rep
     python benchmarks/render.py --reps 5 --markdown
+    python benchmarks/render.py --quick --presets fast,balanced --reps 3 --json out.json
 
 Errors against ground truth for these settings are measured by ``softrice tradeoff``
 (shadows, obscurance, precision). Timings are wall-clock and never part of the tests.
@@ -24,6 +26,7 @@ Results: benchmarks/RESULTS.md.
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import time
@@ -47,22 +50,24 @@ STAGES = (
 
 
 def _render(scene, preset: str, size: tuple[int, int]):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     frame = sr.render(scene, *size, **PRESETS[preset])
-    return frame, time.perf_counter() - t0
+    cpu = time.process_time() - c0  # every thread's CPU time: steadier under load
+    return frame, time.perf_counter() - t0, cpu
 
 
 def measure(scene, settings, reps: int) -> dict:
     """{setting: {"first": s, "frames": [s], "stages": {stage: [s]}}}"""
     results = {}
     for preset, size in settings:
-        _, first = _render(scene, preset, size)
-        results[(preset, size)] = {"first": first, "frames": [], "stages": {}}
+        _, first, _ = _render(scene, preset, size)
+        results[(preset, size)] = {"first": first, "frames": [], "cpu": [], "stages": {}}
     for _ in range(reps):
         for key in settings:
-            frame, total = _render(scene, *key)
+            frame, total, cpu = _render(scene, *key)
             r = results[key]
             r["frames"].append(total)
+            r["cpu"].append(cpu)
             for stage, seconds in frame.timings.items():
                 r["stages"].setdefault(stage, []).append(seconds)
     return results
@@ -76,7 +81,7 @@ def _stage_names(results: dict) -> list[str]:
 def table(results: dict, markdown: bool) -> str:
     stages = _stage_names(results)
     base = statistics.median(results[BASELINE]["frames"]) if BASELINE in results else float("nan")
-    head = ["preset", "size", *stages, "frame", "min-max", "vs balanced 720p", "first"]
+    head = ["preset", "size", *stages, "frame", "min-max", "cpu", "vs balanced 720p", "first"]
     body = []
     for (preset, (w, h)), r in results.items():
         med = {s: statistics.median(v) for s, v in r["stages"].items()}
@@ -85,6 +90,7 @@ def table(results: dict, markdown: bool) -> str:
             preset, f"{w}x{h}",
             *[f"{med[s]:.3f}" if s in med else "—" for s in stages],
             f"{frame:.2f}", f"{min(r['frames']):.2f}-{max(r['frames']):.2f}",
+            f"{statistics.median(r['cpu']):.2f}",
             ratio(frame, base), f"{r['first']:.1f}",
         ])  # fmt: skip
     return format_table(head, body, markdown)
@@ -95,10 +101,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="1280x720 only, 1 rep")
     p.add_argument("--reps", type=int, default=None, help="timed renders per setting (3)")
     p.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    p.add_argument("--presets", default=",".join(PRESETS), help="comma-separated (all)")
+    p.add_argument("--json", type=Path, help="also write every timing to this file")
     args = p.parse_args(argv)
     reps = args.reps or (1 if args.quick else 3)
     sizes = SIZES[:1] if args.quick else SIZES
-    settings = [(preset, size) for size in sizes for preset in PRESETS]
+    presets = args.presets.split(",")
+    if unknown := set(presets) - set(PRESETS):
+        p.error(f"--presets: unknown {sorted(unknown)}, valid: {', '.join(PRESETS)}")
+    settings = [(preset, size) for size in sizes for preset in presets]
     print(f"cpu: {cpu_model()}, numba threads: {numba.get_num_threads()}, "
           f"load average: {load_average()}")  # fmt: skip
     for preset in PRESETS:
@@ -108,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nseconds per stage (median of {reps}), sushi bar "
           f"({scene.merged().triangle_count:,} triangles):")  # fmt: skip
     print(table(results, args.markdown))
+    if args.json:
+        rows = [{"preset": k[0], "size": list(k[1]), **r} for k, r in results.items()]
+        args.json.write_text(json.dumps({"load": load_average(), "results": rows}, indent=1))
     print(f"\nload average at the end: {load_average()}")
     return 0
 
