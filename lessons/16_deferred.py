@@ -10,7 +10,8 @@
 # with albedo $\rho$, ambient $a$ and sky colour $s$, obscurance $o$, the sun's radiance
 # $E$, and visibility $v$. The obscurance $o$ is the occupied share of the half ball above
 # the surface (0 on open ground, step 4), and the defaults are ambient $a = 0.5$ and an
-# exposure of 0.8. Where the time goes is `softrice render --timings` and
+# exposure of 0.8. Where the time goes is `frame.timings` (seconds per stage; `softrice
+# render` writes it to `frame.json` as `timings_s`) and
 # [benchmarks/RESULTS.md](../benchmarks/RESULTS.md).
 
 # %%

@@ -11,7 +11,8 @@ and each step ends in ``L.show(picture, "name")``. The same file then works thre
   its image written to ``lessons-out/05_pssm/stepNN_name.png``, and the lesson waits for
   Enter between steps when standard input is a terminal;
 * ``--no-pause`` runs straight through; ``--small`` (or ``SOFTRICE_LESSONS_SMALL=1``) runs at
-  the small size the tests and CI use; ``--width/--height``, ``--out`` and ``--seed`` as usual;
+  the small size the tests and CI use; ``--width/--height``, ``--out DIR`` (the images then
+  go to ``DIR/05_pssm/``) and ``--seed``;
   ``--key-images`` also writes the key image into ``lessons/images/`` (how the committed key
   images are made);
 * opened in Jupyter or VS Code as a notebook: the images are shown inline, nothing pauses.
@@ -64,7 +65,7 @@ class Lesson:
         self.width, self.height = args.width, args.height
         self.small = args.small
         self.seed = args.seed
-        self.out = args.out if args.out is not None else Path("lessons-out") / self.name
+        self.out = (Path("lessons-out") if args.out is None else args.out) / self.name
         self.pause_enabled = not args.no_pause
         self.key_images = args.key_images
         self.walk = walk  # print the prose (a terminal run, not a notebook)
@@ -142,9 +143,16 @@ def start(name: str, width: int = 640, height: int = 360, small=SMALL, argv=None
     p.add_argument("--small", action="store_true", help=f"run at {small[0]} x {small[1]}")
     p.add_argument("--width", type=int, default=None, help=f"pixels ({width})")
     p.add_argument("--height", type=int, default=None, help=f"pixels ({height})")
-    p.add_argument("--out", type=Path, default=None, help="output folder")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (lessons-out); images go to OUT/NN_name/",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of anything random (0)")
-    p.add_argument("--key-images", action="store_true", help="write lessons/images/NN.png")
+    p.add_argument(
+        "--key-images", action="store_true", help="also write lessons/images/NN_name.png"
+    )
     notebook = _in_notebook()
     args = p.parse_args([] if notebook and argv is None else argv)
     args.small = args.small or os.environ.get("SOFTRICE_LESSONS_SMALL", "") not in ("", "0")

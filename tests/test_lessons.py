@@ -136,6 +136,7 @@ def test_walk_through_pauses_only_at_a_terminal(monkeypatch, tmp_path):
     assert run.pause() is True and len(calls) == 1
     assert run.small and run.width < _runtime.start(path.stem, argv=[]).width
     assert run.path == path
+    assert run.out == tmp_path / path.stem  # --out DIR keeps the lesson's own subfolder
 
 
 # ---------------------------------------------------------------------------------------------
