@@ -30,7 +30,8 @@ c = frame.shadows.cascades[0]
 # %% [markdown]
 # ## Step 1 — Moments, and their blur
 #
-# Black is the high slab (depth near 0), grey the table top, white the ground. Blurred, a
+# Black is the high slab (depth near 0), grey the table top, white the ground (the colour
+# bar: 0 at the map's near plane, 1 at its far plane; the variance is shown 4x). Blurred, a
 # texel holds the mean and mean square of the depths under its footprint: the first two
 # moments of a depth *distribution*. $b_2 - b_1^2$, its variance, is zero where one surface
 # is seen and large only where two depths mix.
@@ -40,8 +41,9 @@ b = vsm.moments(c.depth)
 blurred = filtering.gaussian_blur(b, blur)
 variance = blurred[..., 1] - blurred[..., 0] ** 2
 L.say(f"our blur = the renderer's moment map: {np.array_equal(blurred, c.moments)}")
-shown = {"z": b[..., 0], "z²": b[..., 1], "blurred z": blurred[..., 0], "variance": variance}
-L.show(grid(shown, cmap="gray"), "moments")
+shown = {"z": b[..., 0], "z²": b[..., 1], "blurred z": blurred[..., 0],
+         "variance × 4": 4 * variance}  # fmt: skip
+L.show(grid(shown, cmap="gray", vmin=0, vmax=1, colorbar="moment (depth from the sun)"), "moments")
 
 # %% [markdown]
 # ## Step 2 — The Chebyshev bound for one texel
@@ -74,19 +76,25 @@ L.show(chart(z_f, series, "fragment depth z_f", "visibility", marker=None), "che
 #
 # The rendered frame against ray-traced truth: the ground under the table's shadow should
 # be black, but where the slab's shadow falls on the table's, the blurred texels mix two
-# occluders and the bound lets light through. The leaking pixels (truly shadowed, away from
-# any shadow edge, more than 2 % lit) are in red.
+# occluders and the bound lets light through. We count only the ground where the two
+# occluders overlap: under the slab (1.2 m square), widened by the blur's reach (3 sigma, in
+# the map's texels); the table's own shadow edge is the blur's penumbra, not a leak. The
+# leaking pixels there (truly shadowed, more than 2 % lit) are in red.
 
 # %%
 truth = reference.ray_traced_visibility(scene, frame.gbuffer)
-edge = max(3, L.width // 40)  # pixels: beyond the blur's penumbra near the camera
-deep = (truth == 0) & ~reference.shadow_edge_mask(truth, edge)
+texel_m = (c.hi[0] - c.lo[0]) / c.size  # metres per shadow-map texel
+reach = 0.6 + 3 * blur * texel_m  # the slab's half width + the blur's reach
+x, y, z = np.moveaxis(frame.gbuffer.position, -1, 0)
+deep = (truth == 0) & (y < 0.3) & (np.abs(x) < reach) & (np.abs(z) < reach)
 leak = reference.light_leak(frame.visibility, truth, threshold=0.02, mask=deep)
-L.say(f"{100 * leak:.1f} % of the deep-shadow pixels get more than 2 % light")
+L.say(f"{100 * leak:.1f} % of the ground pixels where the occluders overlap get more than 2 % "
+      f"light ({deep.sum()} pixels)")  # fmt: skip
 picture = display_image(frame)
 picture[deep & (frame.visibility > 0.02)] = (1.0, 0.1, 0.1)
 shown = {"ray-traced truth": truth, "VSM visibility": frame.visibility, "leak (red)": picture}
-L.show(grid(shown, cmap="gray", vmin=0, vmax=1), "bleeding", key=True)
+bar = "visibility (0 shadowed, 1 lit)"
+L.show(grid(shown, cmap="gray", vmin=0, vmax=1, colorbar=bar), "bleeding", key=True)
 
 # %% [markdown]
 # ## Step 4 — Light-bleeding reduction
@@ -102,7 +110,7 @@ for amount in (0.0, 0.2, 0.4):
                   shadow_blur=blur, vsm_bleeding=amount)  # fmt: skip
     leak_a = reference.light_leak(f.visibility, truth, threshold=0.02, mask=deep)
     shown[f"amount {amount:g}: {100 * leak_a:.1f} % leak"] = f.visibility
-L.show(grid(shown, cmap="gray", vmin=0, vmax=1), "reduction")
+L.show(grid(shown, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "reduction")
 
 # %% [markdown]
 # ## Step 5 — A warp instead of a threshold: EVSM

@@ -58,7 +58,7 @@ def grid(
         else:
             ax.imshow(np.clip(np.nan_to_num(image), 0.0, 1.0), interpolation="nearest")
         ax.set_title(name, fontsize=9)
-        ax.set_axis_off()
+        _frame(ax)
     for ax in list(axes.flat)[len(items) :]:
         ax.set_axis_off()
     if title:
@@ -67,6 +67,24 @@ def grid(
     if colorbar and shown is not None:
         fig.colorbar(shown, ax=axes.ravel().tolist(), shrink=0.8, label=colorbar)
     return fig
+
+
+def _frame(ax) -> None:
+    """A thin grey frame around an image panel and no ticks (a white image on a white page)."""
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for spine in ax.spines.values():
+        spine.set_edgecolor("0.6")
+        spine.set_linewidth(0.6)
+
+
+def swatches(fig, colours: Mapping[str, object], columns: int | None = None, **kw) -> None:
+    """A legend of named colour swatches (label -> matplotlib colour) below ``fig``'s panels."""
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=k) for k, c in colours.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=columns or len(handles), fontsize=8,
+               frameon=False, **kw)  # fmt: skip
 
 
 def chart(

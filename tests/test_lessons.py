@@ -321,7 +321,14 @@ def test_09_hand_bound_is_vsm_chebyshev_bounds_the_truth_and_light_leaks():
     assert abs(g["weights"].sum() - 1) < 1e-9
     np.testing.assert_allclose(g["weights"] @ g["depths"], g["mu"][g["i"], g["j"]], atol=1e-6)
     assert abs(g["truth_curve"][-1]) < 1e-12 and g["library"][-1] > 0.2  # behind both: leaks
-    assert g["leak"] > 0.02
+    # step 3: the leak counted on the ground under the slab only (the two occluders overlap),
+    # recounted here from the positions
+    x, y, z = np.moveaxis(g["frame"].gbuffer.position, -1, 0)
+    c = g["c"]
+    reach = 0.6 + 3 * g["blur"] * (c.hi[0] - c.lo[0]) / c.size
+    under = (y < 0.3) & (np.abs(x) < reach) & (np.abs(z) < reach) & (g["truth"] == 0)
+    np.testing.assert_array_equal(under, g["deep"])
+    assert g["leak"] == (g["frame"].visibility[under] >= 0.02).mean() > 0.3
     two, far = g["at_receiver"].values()  # EVSM's two texels, by the formulas
     mean, var = 0.45, 0.5 * (0.3**2 + 0.6**2) - 0.45**2
     assert abs(two["VSM"] - var / (var + (0.62 - mean) ** 2)) < 1e-12
