@@ -73,7 +73,8 @@ L.show(finish(fig, f"pixel ({i}, {j}): O = {library:.3f}"), "one_pixel")
 # ## Step 3 — MBVO on and off
 #
 # Against the exact integral and area sampling, and the scene rendered without and with
-# it (`render(obscurance="mbvo")`).
+# it (`render(obscurance="mbvo")`). Its error and the light it takes are small, so those
+# two panels are enlarged ten times: 0.1 is the colour bar's top.
 
 # %%
 exact = exhaustive_obscurance(depth, R, fov)
@@ -83,6 +84,10 @@ for name, o in {"MBVO": ours, "area sampling": area}.items():
     L.say(f"{name:14s} RMSE against exact: {np.sqrt(np.nanmean((o - exact) ** 2)):.4f}")
 off = sr.render(scene, L.width, L.height, obscurance=None)
 on = sr.render(scene, L.width, L.height, obscurance="mbvo")
-shown = {"MBVO": ours, "exact": exact, "|MBVO - exact|": np.abs(ours - exact)}
-shown |= {"MBVO off": display_image(off), "MBVO on": display_image(on)}
-L.show(grid(shown, columns=3, cmap="magma", vmin=0, vmax=1), "on_off", key=True)
+pictures = {"MBVO off": display_image(off), "MBVO on": display_image(on)}
+off_luma, on_luma = (pictures[k] @ [0.2126, 0.7152, 0.0722] for k in pictures)
+taken = np.where(on.gbuffer.mask, off_luma - on_luma, np.nan)
+shown = {"MBVO": ours, "exact": exact, "|MBVO - exact| × 10": 10 * np.abs(ours - exact)}
+shown |= pictures | {"display luma taken by MBVO × 10": 10 * taken}
+bar = "obscurance O (the × 10 panels: 0.1 at the top)"
+L.show(grid(shown, columns=3, cmap="magma", vmin=0, vmax=1, colorbar=bar), "on_off", key=True)

@@ -24,7 +24,7 @@ from softrice import images
 from softrice.deferred import shade, to_display
 from softrice.obscurance.hemisphere import hemisphere_remap
 from softrice.obscurance.mbvo import mbvo
-from softrice.views import cascade_to_rgb, display_image
+from softrice.views import contact_sheet, display_image, frame_views, tile_size
 
 L = start("16_deferred", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
@@ -36,15 +36,14 @@ g, light = frame.gbuffer, scene.light
 # ## Step 1 — The buffers of one frame
 #
 # `Frame` keeps every intermediate: the G-buffer, the cascade of every pixel, the
-# visibility from the shadow maps, and the obscurance.
+# visibility from the shadow maps, and the obscurance. We show them as `softrice render
+# --views` writes them (`softrice.views`), each with its key: view depth white near, the
+# cascades in Petroff's colours, obscurance as $1 - o$ (white where open).
 
 # %%
-with np.errstate(invalid="ignore", divide="ignore"):
-    log_depth = np.log(g.view_depth)
-shown = {"albedo": images.albedo_to_rgb(g.albedo), "normal": images.normals_to_rgb(g.normal),
-         "log view depth": log_depth, "cascade": cascade_to_rgb(frame.cascade),
-         "visibility v": frame.visibility, "obscurance o": frame.obscurance}  # fmt: skip
-L.show(grid(shown, columns=3, cmap="gray"), "buffers")
+keep = ("albedo", "normal", "view_depth", "cascade", "visibility", "obscurance")
+buffers = {k: v for k, v in frame_views(frame).items() if k in keep}
+L.show(contact_sheet(buffers, tile_size(L.width, L.height), columns=3), "buffers")
 
 # %% [markdown]
 # ## Step 2 — The shading formula, term by term
@@ -72,7 +71,8 @@ L.show(grid(shown, columns=3, cmap="gray", vmin=0, vmax=1), "terms")
 #
 # `deferred.shade` with and without each term. Obscurance only touches the sky term, so it
 # matters most where the sun does not reach: we measure how much light it takes away in
-# the shadows and in the sun.
+# the shadows and in the sun. The last panel is what it takes: the display luma without it
+# minus with it (shadows on), under the cups, along the counter and around the stools.
 
 # %%
 variants = {
@@ -90,7 +90,11 @@ for where, mask in {"in shadow": shadowed, "in the sun": lit}.items():
     )
     L.say(f"obscurance takes {100 * loss:.1f} % of the brightness {where}")
 pictures = {k: to_display(c, exposure, images.BACKGROUND) for k, c in shaded.items()}
-L.show(grid(pictures, columns=2), "on_off", key=True)
+luma = {k: p @ [0.2126, 0.7152, 0.0722] for k, p in pictures.items()}
+taken = np.where(m, luma["shadows only"] - luma["shadows + obscurance"], np.nan)
+pictures["luma taken by obscurance"] = taken
+bar = "display luma taken by obscurance (0.1 and above: top colour)"
+L.show(grid(pictures, columns=3, cmap="magma", vmin=0, vmax=0.1, colorbar=bar), "on_off", key=True)
 
 # %% [markdown]
 # ## Step 4 — Which half of the sphere
@@ -104,9 +108,11 @@ L.show(grid(pictures, columns=2), "on_off", key=True)
 # without obscurance, cropped on the stools. In the left column the two pictures differ mostly in
 # brightness; in the right one the darkening sits around the stools' feet and in the
 # creases. We print how much obscurance changes the luma at contact pixels ($o_h > 0.2$)
-# against the image's mean change. With contacts from a ray-traced truth (320 x 180,
-# `benchmarks/obscurance_contact.py --part image`) it is 1.8 times with the sphere, 3.0
-# with the half ball.
+# against the image's mean change. These contacts are where the half ball's own estimate
+# is high, so both ratios come out large (about 4.5 and 10 at 640 x 360).
+# `benchmarks/obscurance_contact.py --part image` picks its contacts from a ray-traced
+# truth instead (320 x 180), pixels the estimate may miss, and finds 1.8 times with the
+# sphere and 3.0 with the half ball: a smaller ratio, the same order.
 
 # %%
 o_sphere = mbvo(g.view_depth, frame.settings["obscurance_radius"], scene.camera.fov_y)

@@ -35,17 +35,23 @@ def grid(
     vmax: float | None = None,
     colorbar: str | None = None,
     title: str | None = None,
+    legend: Mapping[str, object] | None = None,
 ):
     """Images side by side (``columns`` per row), each titled by its key.
 
     Grey-scale ``(H, W)`` panels share ``cmap`` and the range ``vmin..vmax`` (each panel's own
     range if None); ``colorbar`` is the colour bar's label (one bar for the whole figure).
+    ``legend`` (label -> colour) names colours in a row of swatches below; a "no surface"
+    swatch is added when a grey-scale panel has NaN pixels.
     """
     items = list(panels.items())
     columns = columns or len(items)
     rows = -(-len(items) // columns)
     first = np.asarray(items[0][1])
-    height = (_panel_height(first) + 0.35) * rows + (0.3 if title else 0)
+    legend = dict(legend or {})
+    if any(np.asarray(v).ndim == 2 and np.isnan(np.asarray(v, float)).any() for _, v in items):
+        legend.setdefault("no surface", BACKGROUND)
+    height = (_panel_height(first) + 0.35) * rows + (0.3 if title else 0) + (0.3 if legend else 0)
     fig, axes = plt.subplots(
         rows, columns, squeeze=False, dpi=DPI, figsize=(PANEL_WIDTH * columns, height)
     )
@@ -63,7 +69,9 @@ def grid(
         ax.set_axis_off()
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout(pad=0.3)
+    fig.tight_layout(pad=0.3, rect=(0, 0.3 / height if legend else 0, 1, 1))
+    if legend:
+        swatches(fig, legend)
     if colorbar and shown is not None:
         fig.colorbar(shown, ax=axes.ravel().tolist(), shrink=0.8, label=colorbar)
     return fig
