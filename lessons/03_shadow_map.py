@@ -10,7 +10,7 @@
 import dataclasses
 
 import numpy as np
-from _figures import crop, grid
+from _figures import crop, dilate, grid
 from _runtime import start
 
 import softrice as sr
@@ -37,7 +37,8 @@ frame = sr.render(scene, L.width, L.height, cascades=1, shadow_size=size, shadow
 c = frame.shadows.cascades[0]
 L.say(f"one texel = {100 * c.texel_world:.1f} cm, depth range {c.depth_range:.1f} m")
 L.show(grid({"shadow map (white = near the sun)": images.depth_to_grey(c.depth),
-             "camera view": display_image(frame)}), "depth_map")  # fmt: skip
+             "camera view": display_image(frame)},
+            legend={"no surface (sky)": images.BACKGROUND}), "depth_map")  # fmt: skip
 
 # %% [markdown]
 # ## Step 2 — The hard comparison
@@ -70,11 +71,18 @@ L.say(f"by hand = library on {100 * agree:.2f} % of pixels; {100 * wrong:.2f} % 
       f"with the truth, {100 * at_edges:.0f} % of those within 2 px of an edge")  # fmt: skip
 relief = 0.3 + 0.7 * np.clip(g.normal @ -sun, 0, 1)  # N . L, so the box stays readable
 marked = np.repeat((relief * np.nan_to_num(library, nan=0.5))[..., None], 3, axis=2)
-marked[off] = (1.0, 0.1, 0.1)
-marked[~g.mask] = np.nan
+marked[dilate(off, 2)] = (1.0, 0.1, 0.1)  # grown by 2 px, so that single pixels show
+marked[~g.mask] = images.BACKGROUND
 shown = {"by hand": relief * by_hand, "softrice": relief * library}
-shown |= {"ray-traced truth": relief * truth, "disagreement (red)": marked}
-L.show(grid(shown, columns=2, cmap="gray"), "comparison", key=True)
+shown |= {
+    "ray-traced truth": relief * truth,
+    f"disagreement (red, enlarged): {off.sum()} px": marked,
+}
+L.show(
+    grid(shown, columns=2, cmap="gray", vmin=0, vmax=1, colorbar="lit x (0.3 + 0.7 N.L)"),
+    "comparison",
+    key=True,
+)
 
 # %% [markdown]
 # ## Step 3 — Acne and peter panning
@@ -136,9 +144,12 @@ L.show(grid(zoom, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "pcf")
 # and techniques*, GDC 2006) compares each tap against the receiver's tangent plane at the
 # texel it reads, so it needs no slope bias: on the sushi bar (4 cascades, truth
 # ray-traced; leaks counted away from the true shadow edges) it ends most of the leaks
-# under plates and cups (at 640 x 360 and 512²: from 4.9 % of the shadowed pixels to 0.4 %).
+# (at 640 x 360 and 512²: from 4.9 % of the shadowed pixels to 0.4 %); the default's are
+# mostly on the side wall beside its posts, a few under plates and cups.
 # Bilinear taps smooth the edge a little more; a radius in metres (`radius_m`) gives the
-# penumbra one width in every cascade instead of one width in texels.
+# penumbra one width in every cascade instead of one width in texels. The panels are
+# enlarged around the default's leaks (red: shadowed in the truth, lit here; grey: the
+# visibility).
 
 # %%
 bar = sr.builtin_scene("sushi-bar")
@@ -155,5 +166,13 @@ for name, kw in options.items():
     scores[name] = (reference.visibility_disagreement(v, bar_truth, mask=facing),
                     reference.light_leak(v, bar_truth, edge_radius=2, mask=facing))  # fmt: skip
     L.say(f"{name:28s} wrong {100 * scores[name][0]:5.2f} %, leaks {100 * scores[name][1]:5.2f} %")
-    shown[f"{name}: leaks {100 * scores[name][1]:.1f} %"] = v
-L.show(grid(shown, columns=2, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "plane_bias")
+    leaks = facing & (bar_truth < 0.5) & (v >= 0.5) & ~reference.shadow_edge_mask(bar_truth, 2)
+    marked = np.repeat(np.nan_to_num(v, nan=0.5)[..., None], 3, axis=2)
+    marked[leaks], marked[~f.gbuffer.mask] = (1.0, 0.1, 0.1), images.BACKGROUND
+    shown[f"{name}: leaks {100 * scores[name][1]:.1f} %"] = marked
+    if len(shown) == 1:  # the crop: around the default's leaks
+        spot = np.median(np.argwhere(leaks), 0) if leaks.any() else (L.height / 2, L.width / 2)
+shown = {k: crop(p, tuple(int(x) for x in spot), (L.height // 3, L.width // 3))
+         for k, p in shown.items()}  # fmt: skip
+legend = {"leak (shadowed in the truth, lit here)": (1.0, 0.1, 0.1)}
+L.show(grid(shown, columns=2, colorbar=None, legend=legend), "plane_bias")

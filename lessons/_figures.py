@@ -190,3 +190,15 @@ def crop(image: np.ndarray, centre: tuple[int, int], size: tuple[int, int]) -> n
     r0 = int(np.clip(centre[0] - rows // 2, 0, h - rows))
     c0 = int(np.clip(centre[1] - cols // 2, 0, w - cols))
     return image[r0 : r0 + rows, c0 : c0 + cols]
+
+
+def dilate(mask: np.ndarray, r: int) -> np.ndarray:
+    """``mask`` grown by ``r`` pixels (a square), so that single marked pixels show."""
+    mask = np.asarray(mask, bool)
+    padded = np.pad(mask, r)
+    out = np.zeros_like(mask)
+    h, w = mask.shape
+    for di in range(2 * r + 1):
+        for dj in range(2 * r + 1):
+            out |= padded[di : di + h, dj : dj + w]
+    return out
