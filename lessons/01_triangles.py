@@ -10,7 +10,7 @@
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
-from _figures import finish, panels, pixels, polygon
+from _figures import finish, key, panels, pixels, polygon
 from _runtime import start
 
 import softrice as sr
@@ -19,6 +19,15 @@ from softrice.transforms import window_to_clip
 
 L = start("01_triangles", width=16, height=12, small=(12, 9))
 W, H = L.width, L.height
+DPI = 200  # the enlarged pixel grids' thin lines need more than 100 dpi
+OWNER = {"no triangle (-1)": "white", "triangle 0": "tab:blue", "triangle 1": "tab:orange"}
+
+
+def owners(ids):
+    """Triangle ids (-1, 0, 1) as the colours of OWNER."""
+    from matplotlib.colors import to_rgb
+
+    return np.array([to_rgb(c) for c in OWNER.values()])[np.asarray(ids) + 1]
 
 
 def coverage(xy, faces=((0, 1, 2),), samples=1):
@@ -57,7 +66,7 @@ inside_by_hand = np.all(np.stack(E) >= 0, axis=0)
 library = coverage(tri)
 L.say(f"covered by hand: {inside_by_hand.sum()}, by softrice: {library.sum()}")
 
-fig, axes = panels(4, (H, W))
+fig, axes = panels(4, (H, W), dpi=DPI)
 lim = np.abs(E).max()
 for k, ax in enumerate(axes[:3]):
     pixels(ax, E[k], "coolwarm", -lim, lim, f"E{k} (red > 0, blue < 0)")
@@ -88,13 +97,15 @@ owner = sr.rasterize(window_to_clip(quad, W, H), np.array(faces), W, H).triangle
 L.say(f"naive: {(naive == 2).sum()} centres covered twice; top-left: max count "
       f"{top_left.max()}, {top_left.sum()} pixels = n x n = {n * n}")  # fmt: skip
 
-fig, axes = panels(3, (H, W))
+fig, axes = panels(3, (H, W), dpi=DPI)
 pixels(axes[0], naive, "magma", 0, 2, "naive E >= 0: bright = twice")
 pixels(axes[1], top_left, "magma", 0, 2, "top-left rule: once")
-pixels(axes[2], owner, "tab10", -1, 9, "which triangle owns the pixel")
-for ax in axes:
+pixels(axes[2], owners(owner), title="which triangle owns the pixel")
+key(axes[0], {"0 times": "black", "once": plt.get_cmap("magma")(0.5), "twice": "#fcfdbf"})
+key(axes[2], OWNER)
+for ax, colour in zip(axes, "wwk", strict=True):
     for t in quad[np.array(faces)]:
-        polygon(ax, t, "w")
+        polygon(ax, t, colour)
 L.show(finish(fig), "top_left_rule", key=True)
 
 # %% [markdown]
@@ -108,16 +119,29 @@ L.show(finish(fig), "top_left_rule", key=True)
 
 # %%
 sliver = np.array([[1.3, 0.3 * H], [W - 1.2, 0.42 * H], [W - 1.7, 0.5 * H]])
-offsets = [0.0, 0.1, 0.2, 0.3, 0.4, 1.0]
+offsets = [0.0, 0.1, 0.2, 0.3, 0.4]
 y = sliver[0, 1] + 0.1
 snapped = np.floor(y * SUBPIXEL + 0.5) / SUBPIXEL
-L.say(f"y = {y} is snapped to {snapped} (error {snapped - y:+.6f} px, at most 1/512)")
+L.say(f"y = {y:.4f} is snapped to {snapped:.8f} = {round(snapped * SUBPIXEL)}/{SUBPIXEL} "
+      f"(error {snapped - y:+.6f} px, at most 1/512)")  # fmt: skip
 
-fig, axes = panels(len(offsets), (H, W), columns=3)
-for ax, dy in zip(axes, offsets, strict=True):
-    moved = sliver + [0.0, dy]
-    pixels(ax, coverage(moved), "gray", 0, 1, f"moved down {dy:.1f} px")
-    polygon(ax, moved, "tab:orange")
+fig, axes = panels(len(offsets) + 1, (H, W), columns=3, dpi=DPI)
+covers = [coverage(sliver + [0.0, dy]) for dy in offsets]
+for k, (ax, dy) in enumerate(zip(axes, offsets, strict=False)):
+    changed = covers[k] != covers[k - 1] if k else np.zeros_like(covers[k], bool)
+    what = f": {changed.sum()} centres change" if k else ""
+    pixels(ax, covers[k], "gray", 0, 1, f"moved down {dy:.1f} px{what}")
+    ax.scatter(col[changed], row[changed], s=40, facecolors="none", edgecolors="tab:red")
+    polygon(ax, sliver + [0.0, dy], "tab:orange")
+ax, x = axes[-1], sliver[0, 0]  # the 1/256 grid around the first vertex, moved down 0.1 px
+for t in np.arange(-4, 5) / SUBPIXEL:
+    ax.axvline(np.round(x * SUBPIXEL) / SUBPIXEL + t, color="0.8", linewidth=0.5)
+    ax.axhline(snapped + t, color="0.8", linewidth=0.5)
+ax.plot(x, y, "o", color="tab:orange", label="vertex")
+ax.plot(np.round(x * SUBPIXEL) / SUBPIXEL, snapped, "x", color="k", label="snapped")
+ax.set(xlim=(x - 4 / SUBPIXEL, x + 4 / SUBPIXEL), ylim=(y + 4 / SUBPIXEL, y - 4 / SUBPIXEL),
+       xticks=[], yticks=[], title="the 1/256-pixel grid at vertex 0")  # fmt: skip
+ax.legend(fontsize=7, loc="lower right")
 L.show(finish(fig), "snapping")
 
 # %% [markdown]
@@ -133,10 +157,11 @@ a = window_to_clip([[1, 1], [W - 1, H / 2], [1, H - 1]], W, H, z=[-0.5, 0.5, -0.
 b = window_to_clip([[W - 1, 1], [1, H / 2], [W - 1, H - 1]], W, H, z=[-0.5, 0.5, -0.5])
 r = sr.rasterize(np.vstack([a, b]), np.array([[0, 1, 2], [3, 4, 5]]), W, H)
 
-fig, axes = panels(2, (H, W))
+fig, axes = panels(2, (H, W), dpi=DPI)
 pixels(axes[0], np.where(r.triangle >= 0, r.depth, np.nan), "viridis", title="window depth")
-pixels(axes[1], r.triangle, "tab10", -1, 9, "nearest triangle per pixel")
-plt.colorbar(axes[0].images[0], ax=axes[0], shrink=0.8)
+pixels(axes[1], owners(r.triangle), title="nearest triangle per pixel")
+plt.colorbar(axes[0].images[0], ax=axes[0], shrink=0.8, label="depth (white: no triangle)")
+key(axes[1], OWNER)
 L.show(finish(fig), "z_buffer")
 
 # %% [markdown]
@@ -156,9 +181,13 @@ msaa_by_hand = [np.all(np.stack([edge_at(tri[(k + 1) % 3], tri[(k + 2) % 3], dx,
 share = msaa.mean(axis=0)
 L.say(f"edge pixels (0 < share < 1): {int(((share > 0) & (share < 1)).sum())} of "
       f"{int((share > 0).sum())} touched")  # fmt: skip
-fig, axes = panels(1, (H, W))
+fig, axes = panels(1, (H, W), dpi=DPI)
 pixels(axes[0], share, "gray", 0, 1, "share of the 4 samples covered")
-for (dx, dy), covered in zip(offsets16, msaa, strict=True):
-    axes[0].scatter((col + dx)[covered > 0], (row + dy)[covered > 0], s=4, c="tab:orange")
+for k, ((dx, dy), covered) in enumerate(zip(offsets16, msaa, strict=True)):
+    axes[0].scatter((col + dx)[covered > 0], (row + dy)[covered > 0], s=4, c="tab:orange",
+                    label=None if k else "a covered sample")  # fmt: skip
 polygon(axes[0], tri, "tab:orange")
+bar = plt.colorbar(axes[0].images[0], ax=axes[0], shrink=0.8, ticks=[0, 0.25, 0.5, 0.75, 1])
+bar.set_label("share covered (steps of 1/4)")
+axes[0].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.01), frameon=False)
 L.show(finish(fig), "msaa_coverage")

@@ -151,14 +151,24 @@ def polygon(ax, xy, colour="white", closed: bool = True, **kw) -> None:
     ax.plot(xy[:, 0], xy[:, 1], color=colour, linewidth=kw.pop("linewidth", 1.5), **kw)
 
 
-def panels(n: int, image_shape: tuple[int, int], columns: int | None = None):
-    """An empty figure of ``n`` axes sized for images of ``image_shape`` (H, W)."""
+def panels(n: int, image_shape: tuple[int, int], columns: int | None = None, dpi: int = DPI):
+    """An empty figure of ``n`` axes sized for images of ``image_shape`` (H, W), saved at
+    ``dpi`` (raise it for enlarged pixel grids, whose thin lines vanish at 100 dpi)."""
     columns = columns or n
     rows = -(-n // columns)
     h, w = image_shape
     size = (PANEL_WIDTH * columns, (PANEL_WIDTH * h / w + 0.4) * rows)
-    fig, axes = plt.subplots(rows, columns, squeeze=False, dpi=DPI, figsize=size)
+    fig, axes = plt.subplots(rows, columns, squeeze=False, dpi=dpi, figsize=size)
     return fig, list(axes.flat)
+
+
+def key(ax, colours: Mapping[str, object]) -> None:
+    """Named colour swatches (label -> colour) in a row under the axes ``ax``."""
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=k) for k, c in colours.items()]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=7,
+              ncol=len(handles), frameon=False, handlelength=1.2, columnspacing=0.8)  # fmt: skip
 
 
 def boxes(ax, rects: Sequence[tuple[np.ndarray, np.ndarray]], colours, labels=None, fill=0.15):

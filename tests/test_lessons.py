@@ -153,6 +153,12 @@ def test_01_hand_coverage_is_softrices_and_the_top_left_rule_covers_once():
         np.testing.assert_array_equal(by_hand, samples == 1)
     share = g["share"]
     assert np.all(share[g["inside_by_hand"]] > 0) and ((share > 0) & (share < 1)).any()
+    # step 3: each shift of a tenth of a pixel changes which centres the sliver covers
+    covers = g["covers"]
+    assert len(covers) >= 3 and all(
+        (a != b).any() for a, b in zip(covers[:-1], covers[1:], strict=True)
+    )
+    assert (g["snapped"] * 256).is_integer() and abs(g["snapped"] - g["y"]) <= 1 / 512
 
 
 def test_01_window_to_clip_is_the_inverse_viewport():
