@@ -16,7 +16,7 @@ from _runtime import start
 import softrice as sr
 from softrice import images
 from softrice.shadows import splits
-from softrice.views import cascade_to_rgb, display_image
+from softrice.views import CASCADE_COLOURS, cascade_to_rgb, display_image
 
 L = start("05_pssm", width=640, height=360)
 scene = sr.builtin_scene("sushi-bar")
@@ -63,7 +63,9 @@ shown = {"image": display_image(frame), "cascade per pixel": cascade_to_rgb(fram
 for c in frame.shadows.cascades:
     if not c.skipped:
         shown[f"map {c.index}: {c.near:.1f}-{c.far:.0f} m"] = images.depth_to_grey(c.depth)
-L.show(grid(shown, columns=3), "cascades", key=True)
+legend = {f"cascade {k}": CASCADE_COLOURS[k] for k in range(m)}
+legend["no surface / map not drawn"] = images.BACKGROUND
+L.show(grid(shown, columns=3, legend=legend), "cascades", key=True)
 
 # %% [markdown]
 # ## Step 3 — Perspective aliasing: texels per pixel

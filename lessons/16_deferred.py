@@ -93,7 +93,7 @@ pictures = {k: to_display(c, exposure, images.BACKGROUND) for k, c in shaded.ite
 luma = {k: p @ [0.2126, 0.7152, 0.0722] for k, p in pictures.items()}
 taken = np.where(m, luma["shadows only"] - luma["shadows + obscurance"], np.nan)
 pictures["luma taken by obscurance"] = taken
-bar = "display luma taken by obscurance (0.1 and above: top colour)"
+bar = "display luma taken (0.1 or more: top)"
 L.show(grid(pictures, columns=3, cmap="magma", vmin=0, vmax=0.1, colorbar=bar), "on_off", key=True)
 
 # %% [markdown]
