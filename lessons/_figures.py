@@ -35,17 +35,23 @@ def grid(
     vmax: float | None = None,
     colorbar: str | None = None,
     title: str | None = None,
+    legend: Mapping[str, object] | None = None,
 ):
     """Images side by side (``columns`` per row), each titled by its key.
 
     Grey-scale ``(H, W)`` panels share ``cmap`` and the range ``vmin..vmax`` (each panel's own
     range if None); ``colorbar`` is the colour bar's label (one bar for the whole figure).
+    ``legend`` (label -> colour) names colours in a row of swatches below; a "no surface"
+    swatch is added when a grey-scale panel has NaN pixels.
     """
     items = list(panels.items())
     columns = columns or len(items)
     rows = -(-len(items) // columns)
     first = np.asarray(items[0][1])
-    height = (_panel_height(first) + 0.35) * rows + (0.3 if title else 0)
+    legend = dict(legend or {})
+    if any(np.asarray(v).ndim == 2 and np.isnan(np.asarray(v, float)).any() for _, v in items):
+        legend.setdefault("no surface", BACKGROUND)
+    height = (_panel_height(first) + 0.35) * rows + (0.3 if title else 0) + (0.3 if legend else 0)
     fig, axes = plt.subplots(
         rows, columns, squeeze=False, dpi=DPI, figsize=(PANEL_WIDTH * columns, height)
     )
@@ -58,15 +64,35 @@ def grid(
         else:
             ax.imshow(np.clip(np.nan_to_num(image), 0.0, 1.0), interpolation="nearest")
         ax.set_title(name, fontsize=9)
-        ax.set_axis_off()
+        _frame(ax)
     for ax in list(axes.flat)[len(items) :]:
         ax.set_axis_off()
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout(pad=0.3)
+    fig.tight_layout(pad=0.3, rect=(0, 0.3 / height if legend else 0, 1, 1))
+    if legend:
+        swatches(fig, legend)
     if colorbar and shown is not None:
         fig.colorbar(shown, ax=axes.ravel().tolist(), shrink=0.8, label=colorbar)
     return fig
+
+
+def _frame(ax) -> None:
+    """A thin grey frame around an image panel and no ticks (a white image on a white page)."""
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for spine in ax.spines.values():
+        spine.set_edgecolor("0.6")
+        spine.set_linewidth(0.6)
+
+
+def swatches(fig, colours: Mapping[str, object], columns: int | None = None, **kw) -> None:
+    """A legend of named colour swatches (label -> matplotlib colour) below ``fig``'s panels."""
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=k) for k, c in colours.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=columns or len(handles), fontsize=8,
+               frameon=False, **kw)  # fmt: skip
 
 
 def chart(
@@ -125,14 +151,24 @@ def polygon(ax, xy, colour="white", closed: bool = True, **kw) -> None:
     ax.plot(xy[:, 0], xy[:, 1], color=colour, linewidth=kw.pop("linewidth", 1.5), **kw)
 
 
-def panels(n: int, image_shape: tuple[int, int], columns: int | None = None):
-    """An empty figure of ``n`` axes sized for images of ``image_shape`` (H, W)."""
+def panels(n: int, image_shape: tuple[int, int], columns: int | None = None, dpi: int = DPI):
+    """An empty figure of ``n`` axes sized for images of ``image_shape`` (H, W), saved at
+    ``dpi`` (raise it for enlarged pixel grids, whose thin lines vanish at 100 dpi)."""
     columns = columns or n
     rows = -(-n // columns)
     h, w = image_shape
     size = (PANEL_WIDTH * columns, (PANEL_WIDTH * h / w + 0.4) * rows)
-    fig, axes = plt.subplots(rows, columns, squeeze=False, dpi=DPI, figsize=size)
+    fig, axes = plt.subplots(rows, columns, squeeze=False, dpi=dpi, figsize=size)
     return fig, list(axes.flat)
+
+
+def key(ax, colours: Mapping[str, object]) -> None:
+    """Named colour swatches (label -> colour) in a row under the axes ``ax``."""
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=k) for k, c in colours.items()]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.01), fontsize=7,
+              ncol=len(handles), frameon=False, handlelength=1.2, columnspacing=0.8)  # fmt: skip
 
 
 def boxes(ax, rects: Sequence[tuple[np.ndarray, np.ndarray]], colours, labels=None, fill=0.15):
@@ -164,3 +200,15 @@ def crop(image: np.ndarray, centre: tuple[int, int], size: tuple[int, int]) -> n
     r0 = int(np.clip(centre[0] - rows // 2, 0, h - rows))
     c0 = int(np.clip(centre[1] - cols // 2, 0, w - cols))
     return image[r0 : r0 + rows, c0 : c0 + cols]
+
+
+def dilate(mask: np.ndarray, r: int) -> np.ndarray:
+    """``mask`` grown by ``r`` pixels (a square), so that single marked pixels show."""
+    mask = np.asarray(mask, bool)
+    padded = np.pad(mask, r)
+    out = np.zeros_like(mask)
+    h, w = mask.shape
+    for di in range(2 * r + 1):
+        for dj in range(2 * r + 1):
+            out |= padded[di : di + h, dj : dj + w]
+    return out
