@@ -101,7 +101,7 @@ class Sweep:
             ls_samples=(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1000),
             mbvo_ramps=("continuous", "slide", "sphere"),
             raster_subdivisions=(2, 3, 4, 5, 6, 7, 8), raster_sizes=(256, 512, 1024, 2048),
-            motion_paths=("strafe", "turn"), motion_frames=6, motion_stride=2,
+            motion_paths=("strafe", "turn", "sway"), motion_frames=6, motion_stride=2,
             world_rays=32, soft_rays=32,
             motion_partitions=("pssm", "sdsm", "sheared-sdsm"),
         )  # fmt: skip
