@@ -482,7 +482,7 @@ def test_lessons_runs_one(tmp_path, capsys, monkeypatch):
     out = tmp_path / "l1"
     argv = ["lessons", "1", "--no-pause", "--width", "32", "--height", "18", "--out", str(out)]
     assert cli.main(argv) == 0
-    assert sorted(out.glob("step01_*.png"))
+    assert sorted((out / "01_triangles").glob("step01_*.png"))  # --out DIR: DIR/NN_name/
     assert "Lesson 01" in capsys.readouterr().out
 
 
