@@ -175,6 +175,25 @@ def _write_png16(path: str, data: np.ndarray) -> None:
         f.write(_png16_bytes(data))
 
 
+def release_free_memory() -> bool:
+    """Hand the heap's free pages back to the OS (glibc's ``malloc_trim``): the temporaries
+    of the render's stages, freed but kept by the allocator, then do not add to the peak of
+    writing the PNGs (~60 MB of the default render, ``python benchmarks/startup.py``). False
+    where there is no glibc.
+
+    Examples
+    --------
+    >>> isinstance(release_free_memory(), bool)
+    True
+    """
+    import ctypes
+
+    try:
+        return bool(ctypes.CDLL("libc.so.6").malloc_trim(0))
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
+        return False
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object]) -> Path:
     """Create ``path`` through ``write(tmp)`` so that no reader ever sees a partial file.
 

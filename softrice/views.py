@@ -537,9 +537,7 @@ def write_views(frame: Frame, out: Path) -> list[Path]:
     order = sorted(builders, key=lambda name: not name.startswith("shadow_map"))
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         done = dict(zip(order, pool.map(write, order), strict=True))
-    from softrice.tools.cli import release_free_memory
-
-    release_free_memory()  # the views the workers freed, before the contact sheet's memory
+    images.release_free_memory()  # the views the workers freed, before the contact sheet's memory
     paths = [done[n][0] for n in builders]
     tiles = [done.pop(n)[1] for n in builders]
     return [*paths, images.write_png(out / "contact_sheet.png", _sheet(tiles))]

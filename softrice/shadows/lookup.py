@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from softrice.shadows.cascades import CascadeSet, cascade_visibility
-from softrice.shadows.filterable import TECHNIQUES, moment_visibility
+from softrice.shadows.filterable import EVSM_EXPONENTS, TECHNIQUES, moment_visibility
 
 
 def lookup_options(shadows, moments) -> dict:
@@ -52,7 +52,7 @@ def shadow_lookup(
     vsm_bleeding: float = 0.0,
     msm_bound: str = "hamburger",
     msm_bleeding: float = 0.0,
-    evsm_exponents: tuple[float, float] = (40.0, 5.0),
+    evsm_exponents: tuple[float, float] = EVSM_EXPONENTS,
     evsm_min_variance: float = 1e-8,
     evsm_bleeding: float = 0.0,
 ) -> np.ndarray:

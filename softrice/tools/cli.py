@@ -429,19 +429,6 @@ class CompileNotice(event.Listener):
 # render
 
 
-def release_free_memory() -> bool:
-    """Hand the heap's free pages back to the OS (glibc's ``malloc_trim``): the temporaries
-    of the render's stages, freed but kept by the allocator, then do not add to the peak of
-    writing the PNGs (~60 MB of the default render, ``python benchmarks/startup.py``). False
-    where there is no glibc."""
-    import ctypes
-
-    try:
-        return bool(ctypes.CDLL("libc.so.6").malloc_trim(0))
-    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
-        return False
-
-
 def _load(scene: str, seed: int):
     """The scene a command-line word names; :class:`UsageError` if there is none."""
     from softrice.scenes import builtin_scene, builtin_scenes
@@ -596,7 +583,7 @@ def render_command(args: argparse.Namespace, progress: Progress | None = None) -
     else:
         frame = sr.render(scene, args.width, args.height, progress=say, **kwargs)
     say(f"writing PNGs to {args.out}")
-    release_free_memory()
+    sr.images.release_free_memory()
     try:
         paths = save(frame, args.out, clip)
     except OSError as e:
