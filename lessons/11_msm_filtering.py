@@ -49,7 +49,7 @@ def zoom(visibility):
 # %%
 shown = {"truth": zoom(truth), "hard": zoom(hard.visibility)}
 shown |= {"PCF": zoom(render("pcf").visibility), "MSM, unfiltered": zoom(render("msm").visibility)}
-L.show(grid(shown, cmap="gray", vmin=0, vmax=1), "edge")
+L.show(grid(shown, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "edge")
 
 # %% [markdown]
 # ## Step 2 — MSAA: the resolve averages moments
@@ -68,7 +68,7 @@ c = f.shadows.cascades[0]
 by_hand = msm.moments(c.depth.astype(np.float64)).mean(axis=0)  # (S, H, W) samples
 L.say(f"max |mean of the 8 samples' moments - the frame's moment map| = "
       f"{np.abs(by_hand - c.moments).max():.1e}")  # fmt: skip
-L.show(grid(shown, cmap="gray", vmin=0, vmax=1), "msaa", key=True)
+L.show(grid(shown, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "msaa", key=True)
 
 # %% [markdown]
 # ## Step 3 — Gaussian blur: softness against light leaking
@@ -87,7 +87,7 @@ for sigma in (0.0, 1.0, 2.0, 4.0):
     leak = reference.light_leak(f.visibility, truth, edge_radius=2)
     name = f"sigma {sigma:g}: {100 * soft:.0f} % soft, {100 * leak:.2f} % leak"
     shown[name] = v
-L.show(grid(shown, columns=2, cmap="gray", vmin=0, vmax=1), "blur")
+L.show(grid(shown, columns=2, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "blur")
 
 # %% [markdown]
 # ## Step 4 — Blending cascades: the seam
@@ -113,4 +113,4 @@ at = tuple(seam[len(seam) // 2]) if len(seam) else (L.height // 2, L.width // 2)
 at_seam = {"cascade of each pixel": crop(sr.views.cascade_to_rgb(k), at, window)}
 for b, f in seams.items():
     at_seam[f"blend {b:g}" + (": a seam" if b == 0 else ": faded")] = crop(f.visibility, at, window)
-L.show(grid(at_seam, cmap="gray", vmin=0, vmax=1), "blend")
+L.show(grid(at_seam, cmap="gray", vmin=0, vmax=1, colorbar="visibility"), "blend")

@@ -42,7 +42,9 @@ with np.errstate(invalid="ignore"):
     rel = st.sigma / R
 shown = {"view depth d (log)": np.log(depth), "mean mu (log)": np.log(st.mu),
          "std sigma / R": np.minimum(rel, 2.0)}  # fmt: skip
-L.show(grid(shown, cmap="viridis"), "mean_and_sigma", key=True)
+bars = {"view depth d (log)": "ln d (d in m)", "mean mu (log)": "ln mu (mu in m)",
+        "std sigma / R": "sigma / R (cut at 2)"}  # fmt: skip
+L.show(grid(shown, cmap="viridis", colorbar=bars), "mean_and_sigma", key=True)
 
 # %% [markdown]
 # ## Step 2 — The $V_c$ term for one pixel

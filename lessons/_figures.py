@@ -33,14 +33,16 @@ def grid(
     cmap: str = "inferno",
     vmin: float | None = None,
     vmax: float | None = None,
-    colorbar: str | None = None,
+    colorbar: str | Mapping[str, str] | None = None,
     title: str | None = None,
     legend: Mapping[str, object] | None = None,
 ):
     """Images side by side (``columns`` per row), each titled by its key.
 
     Grey-scale ``(H, W)`` panels share ``cmap`` and the range ``vmin..vmax`` (each panel's own
-    range if None); ``colorbar`` is the colour bar's label (one bar for the whole figure).
+    range if None); ``colorbar`` is the colour bar's label (one bar for the whole figure), or
+    a mapping panel name -> label for one bar beside each of those panels (panels whose values
+    have different units or ranges).
     ``legend`` (label -> colour) names colours in a row of swatches below; a "no surface"
     swatch is added when a grey-scale panel has NaN pixels.
     """
@@ -57,10 +59,15 @@ def grid(
     )
     shown = None
     colours = plt.get_cmap(cmap).with_extremes(bad=BACKGROUND)  # NaN: no surface
+    each = colorbar if isinstance(colorbar, Mapping) else {}
     for ax, (name, image) in zip(axes.flat, items, strict=False):
         image = np.asarray(image)
         if image.ndim == 2:
             shown = ax.imshow(image, cmap=colours, vmin=vmin, vmax=vmax, interpolation="nearest")
+            if name in each:
+                bar = fig.colorbar(shown, ax=ax, shrink=0.8, pad=0.02)
+                bar.set_label(each[name], fontsize=8)
+                bar.ax.tick_params(labelsize=7)
         else:
             ax.imshow(np.clip(np.nan_to_num(image), 0.0, 1.0), interpolation="nearest")
         ax.set_title(name, fontsize=9)
@@ -72,7 +79,7 @@ def grid(
     fig.tight_layout(pad=0.3, rect=(0, 0.3 / height if legend else 0, 1, 1))
     if legend:
         swatches(fig, legend)
-    if colorbar and shown is not None:
+    if isinstance(colorbar, str) and shown is not None:
         fig.colorbar(shown, ax=axes.ravel().tolist(), shrink=0.8, label=colorbar)
     return fig
 
