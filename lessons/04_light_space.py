@@ -57,17 +57,21 @@ EDGES += [(k, k + 4) for k in range(4)]
 
 def from_light(ax, basis, title):
     p, q = lightspace.to_light_space(seen, basis), lightspace.to_light_space(corners, basis)
-    ax.scatter(p[:, 0], p[:, 1], c=p[:, 2], s=1, cmap="viridis", linewidths=0)
-    for i, j in EDGES:
-        ax.plot(q[[i, j], 0], q[[i, j], 1], color="tab:orange", linewidth=1)
+    points = ax.scatter(p[:, 0], p[:, 1], c=p[:, 2], s=1, cmap="viridis", linewidths=0)
+    for k, (i, j) in enumerate(EDGES):
+        ax.plot(q[[i, j], 0], q[[i, j], 1], color="tab:orange", linewidth=1,
+                label="view frustum to 60 m" if k == 0 else None)  # fmt: skip
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("light-space x (m)")
-    return q
+    ax.set_ylabel("light-space y (m)")
+    return points
 
 
-fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)
-from_light(ax, R, "the first 60 m the camera sees, from the sun (colour: z), and that frustum")
+fig, ax = plt.subplots(figsize=(5.0, 4.8), dpi=100)
+points = from_light(ax, R, "the first 60 m the camera sees, from the sun")
+fig.colorbar(points, ax=ax, shrink=0.8, label="light-space z (m, toward the sun)")
+ax.legend(loc="upper left", fontsize=8, frameon=False)
 L.show(finish(fig), "frustum_from_light", key=True)
 
 # %% [markdown]
