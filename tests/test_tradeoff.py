@@ -267,6 +267,24 @@ def test_recommend_fast_balanced_accurate():
     assert chosen["balanced"]["technique"] == "c"
 
 
+def test_hemisphere_rows_have_their_own_front_and_are_not_recommended():
+    def obscurance(name, t, e, remap=None):
+        params = {"remap": remap} if remap else {}
+        return {"family": "obscurance", "technique": name, "parameters": params,
+                "time_s": {"median": t}, "error": e, "reference": False,
+                "render": {"obscurance": name, "obscurance_remap": remap or "sphere"}}  # fmt: skip
+
+    rows = [obscurance("ls 8", 1.0, 0.10), obscurance("mbvo", 4.0, 0.05),
+            obscurance("ls 64 hemisphere", 2.0, 0.02, remap="hemisphere"),
+            obscurance("mbvo hemisphere", 5.0, 0.04, remap="hemisphere")]  # fmt: skip
+    tradeoff.mark_pareto(rows)
+    # on one front "ls 64 hemisphere" would beat mbvo; on their own scales each is on its front
+    assert [r["pareto"] for r in rows] == [True, True, True, False]
+    chosen = tradeoff.recommend(rows, "obscurance", budget=0.06)
+    assert {r["technique"] for r in chosen.values()} <= {"ls 8", "mbvo"}
+    assert chosen["fast"]["technique"] == "mbvo"  # the quickest within 0.06 on its scale
+
+
 # --- command line ---------------------------------------------------------------------------
 
 

@@ -297,7 +297,10 @@ def _recommended_lines(report: dict) -> list[str]:
         "Computed from the rows above: **accurate** = the lowest error, **fast** = the quickest "
         f"on the Pareto front with pixel-area RMSE <= {s['shadow_budget']:g} (shadows) "
         f"and RMSE <= {s['obscurance_budget']:g} (obscurance), **balanced** = the knee of the "
-        "front between them (log time against log error).",
+        "front between them (log time against log error). Obscurance is chosen among the "
+        "rows on the sphere's scale (every technique has one); the kwargs leave out "
+        "`obscurance_remap`, so the preset keeps render's default (the hemisphere remap, a "
+        "monotone map of the same estimate).",
         "",
         "| preset | render kwargs | evidence |",
         "| --- | --- | --- |",

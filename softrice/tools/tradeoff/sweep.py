@@ -255,14 +255,21 @@ def pareto(points: list[tuple[float, float]]) -> list[bool]:
     return on
 
 
+def scale(row: dict) -> str:
+    """The scale a row's error is on: obscurance rows through ``obscurance_remap="hemisphere"``
+    are scored against the half-ball truths, every other row against the sphere's. Errors on
+    different scales are not comparable, so each scale has its own Pareto front."""
+    return "hemisphere" if row.get("parameters", {}).get("remap") == "hemisphere" else "sphere"
+
+
 def mark_pareto(rows: list[dict]) -> None:
-    """Set ``row["pareto"]`` per family and group (each plot panel has its own front). The
-    front is the techniques'; reference rows are shown beside it, not on it."""
+    """Set ``row["pareto"]`` per family, group and error scale (each plot panel has its own
+    front). The front is the techniques'; reference rows are shown beside it, not on it."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         r["pareto"] = False
         if not r["reference"] and r.get("group") != "depth":  # depth: one cost for all
-            groups.setdefault((r["family"], r.get("group")), []).append(r)
+            groups.setdefault((r["family"], r.get("group"), scale(r)), []).append(r)
     for members in groups.values():
         flags = pareto([(r["time_s"]["median"], r["error"]) for r in members])
         for r, flag in zip(members, flags, strict=True):
@@ -289,11 +296,13 @@ def knee(front: list[dict]) -> dict:
 
 
 def recommend(rows: list[dict], family: str, budget: float) -> dict[str, dict]:
-    """fast / balanced / accurate rows of one family's render settings (reference rows and
-    rows without render kwargs excluded): accurate = the lowest error (then time), fast = the
+    """fast / balanced / accurate rows of one family's render settings (reference rows, rows
+    without render kwargs and rows off the sphere's error scale excluded: every technique is
+    measured on it, see :func:`scale`): accurate = the lowest error (then time), fast = the
     quickest with error <= ``budget`` (the quickest overall if none), balanced = the knee of
     the Pareto front between them."""
     cand = [r for r in rows if r["family"] == family and r.get("render") and not r["reference"]
+            and scale(r) == "sphere"
             and math.isfinite(r["error"]) and math.isfinite(r["time_s"]["median"])]  # fmt: skip
     if not cand:
         return {}
@@ -319,7 +328,8 @@ def presets(rows: list[dict], sweep: Sweep) -> dict[str, dict]:
         for fam, chosen in (("shadows", shadows), ("obscurance", obscurance)):
             if name in chosen:
                 r = chosen[name]
-                kwargs.update(r["render"])
+                # chosen on the sphere's scale; the preset keeps render's default remap
+                kwargs.update({k: v for k, v in r["render"].items() if k != "obscurance_remap"})
                 evidence[fam] = {
                     "technique": r["technique"],
                     "time_ms": 1e3 * r["time_s"]["median"],
