@@ -90,8 +90,11 @@ def shade(
     indirect = np.full_like(direct, ambient)
     if obscurance is not None:
         indirect = indirect * (1.0 - obscurance)
-    light = indirect[..., None] * np.asarray(sky_color) + direct[..., None] * sun_color
-    return (gbuffer.albedo * light).astype(np.float32)
+    sky = np.asarray(sky_color, dtype=np.float64)
+    out = np.empty(np.shape(gbuffer.albedo), np.float32)
+    for c in range(3):  # one (H, W) channel at a time: no (H, W, 3) float64 temporaries
+        out[..., c] = gbuffer.albedo[..., c] * (indirect * sky[c] + direct * sun_color[c])
+    return out
 
 
 def to_display(
