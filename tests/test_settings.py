@@ -192,3 +192,15 @@ def test_render_docstring_example_and_parameters():
         if o.name not in settings.BIAS_OPTIONS:
             assert f"\n    {o.name} : " in sr.render.__doc__, o.name
     assert "\n    bias : pcf.Bias or None, default None" in sr.render.__doc__
+
+
+def test_every_lookup_option_comes_from_a_setting_of_its_name():
+    from softrice.shadows.lookup import lookup_options, shadow_lookup
+
+    s = settings.build(shadow_filter="evsm4", pcf_radius=2.5, msm_bleeding=0.25, evsm_bleeding=0.1)
+    kwargs = lookup_options(s.shadows, s.moments)
+    params = inspect.signature(shadow_lookup).parameters.values()
+    assert set(kwargs) == {p.name for p in params if p.kind is p.KEYWORD_ONLY}
+    assert kwargs["pcf_radius"] == 2.5 and kwargs["msm_bleeding"] == 0.25
+    assert kwargs["evsm_bleeding"] == 0.1 and kwargs["bias"] == s.shadows.bias
+    assert kwargs["evsm_exponents"] == (s.moments.evsm_exponent, s.moments.evsm_negative_exponent)

@@ -10,6 +10,9 @@ the maps must have been built with ``filterable.render_moment_maps``).
 
 from __future__ import annotations
 
+import inspect
+from dataclasses import fields
+
 import numpy as np
 
 from softrice.shadows.cascades import CascadeSet, cascade_visibility
@@ -18,18 +21,17 @@ from softrice.shadows.filterable import EVSM_EXPONENTS, TECHNIQUES, moment_visib
 
 def lookup_options(shadows, moments) -> dict:
     """The keyword arguments of :func:`shadow_lookup` from a frame's stage settings
-    (``softrice.settings.ShadowSettings`` and ``MomentSettings``)."""
-    return {
-        "blend": shadows.blend, "pcf_kernel": shadows.pcf_kernel,
-        "pcf_radius": shadows.pcf_radius, "pcf_taps": shadows.pcf_taps, "bias": shadows.bias,
-        "pcf_radius_m": shadows.pcf_radius_m, "pcf_tap": shadows.pcf_tap,
-        "seed": shadows.seed, "msm_alpha": moments.msm_alpha,
-        "moment_depth_bias": moments.moment_depth_bias,
-        "vsm_min_variance": moments.vsm_min_variance, "vsm_bleeding": moments.vsm_bleeding,
-        "msm_bound": moments.msm_bound, "msm_bleeding": moments.msm_bleeding,
-        "evsm_exponents": moments.evsm_exponents,
-        "evsm_min_variance": moments.evsm_min_variance, "evsm_bleeding": moments.evsm_bleeding,
-    }  # fmt: skip
+    (``softrice.settings.ShadowSettings`` and ``MomentSettings``): every keyword-only
+    parameter of ``shadow_lookup`` is the settings field of the same name, except ``bias``
+    and ``evsm_exponents``, which the settings assemble from their parts."""
+    values = {f.name: getattr(part, f.name) for part in (shadows, moments) for f in fields(part)}
+    values |= {"bias": shadows.bias, "evsm_exponents": moments.evsm_exponents}
+    return {name: values[name] for name in _keyword_only(shadow_lookup)}
+
+
+def _keyword_only(fn) -> list[str]:
+    params = inspect.signature(fn).parameters.values()
+    return [p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY]
 
 
 def shadow_lookup(
