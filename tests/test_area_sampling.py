@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import doctest
 import math
+from fractions import Fraction
 
 import numba
 import numpy as np
@@ -457,3 +458,114 @@ def test_bad_input_raises_value_error(kwargs):
 def test_footprint_means_rejects_mismatched_shapes():
     with pytest.raises(ValueError, match="channels"):
         AS.footprint_means(np.ones((4, 4)), np.ones((4, 4)))
+
+
+# --------------------------------------------------------------------------- fixed-point tables
+
+
+def exact_box_mean(img: np.ndarray, i: int, j: int, a: float) -> list[Fraction]:
+    """``brute_box_mean`` in exact rationals: every float64 texel value, covered length and
+    area is a Fraction, so the result is the true mean of the inputs (no rounding)."""
+    h, w, n_ch = img.shape
+    if a <= 0.5:
+        return [Fraction(float(img[i, j, c])) for c in range(n_ch)]
+    x0, x1 = (
+        max(Fraction(j) + Fraction(1, 2) - Fraction(a), 0),
+        min(Fraction(j) + Fraction(1, 2) + Fraction(a), Fraction(w)),
+    )
+    y0, y1 = (
+        max(Fraction(i) + Fraction(1, 2) - Fraction(a), 0),
+        min(Fraction(i) + Fraction(1, 2) + Fraction(a), Fraction(h)),
+    )
+    wx = {k: min(Fraction(k + 1), x1) - max(Fraction(k), x0) for k in range(w)}
+    wy = {k: min(Fraction(k + 1), y1) - max(Fraction(k), y0) for k in range(h)}
+    wx = {k: v for k, v in wx.items() if v > 0}
+    wy = {k: v for k, v in wy.items() if v > 0}
+    area = (x1 - x0) * (y1 - y0)
+    sums = [Fraction(0)] * n_ch
+    for y, fy in wy.items():
+        for x, fx in wx.items():
+            for c in range(n_ch):
+                sums[c] += fy * fx * Fraction(float(img[y, x, c]))
+    return [s / area for s in sums]
+
+
+def exact_errors(got: np.ndarray, img: np.ndarray, i: int, j: int, a: float) -> np.ndarray:
+    """|got[i, j] - exact_box_mean(img, i, j, a)| per channel, rounded to float64 once."""
+    exact = exact_box_mean(img, i, j, a)
+    return np.array(
+        [float(abs(Fraction(float(g)) - e)) for g, e in zip(got[i, j], exact, strict=True)]
+    )
+
+
+def fixed_point_bound(img: np.ndarray) -> np.ndarray:
+    """Per channel: half a fixed-point step (each texel's rounding) plus 2^-48 of the
+    channel's power-of-two peak (the float64 rounding of <= 9 weighted deviations, each
+    below twice the peak, and of the final division)."""
+    h, w, _ = img.shape
+    peak = np.ldexp(1.0, np.frexp(np.abs(img).max(axis=(0, 1)))[1])
+    return peak * (2.0 ** -(AS.fixed_point_bits(h, w) + 1) + 2.0**-48)
+
+
+def odd_channels(rng, h, w):
+    """Moment-like channels with depths at exactly 0 and 1, and one spanning 1e-6 .. 1e6."""
+    u = rng.uniform(0.0, 1.0, (h, w))
+    u[::3, ::2] = 0.0
+    u[1::4, 1::3] = 1.0
+    c = (rng.uniform(size=(h, w)) > 0.2).astype(float)
+    wide = np.exp(rng.uniform(np.log(1e-6), np.log(1e6), (h, w)))
+    return np.stack([c, c * u, c * u**2, c * u**4, -wide, wide * 1e290], axis=-1)
+
+
+@pytest.mark.parametrize("h, w", [(7, 11), (13, 5), (1, 9), (17, 23)])
+def test_fixed_box_means_match_exact_rationals(h, w):
+    rng = np.random.default_rng(h * 100 + w)
+    chans = odd_channels(rng, h, w)
+    # dyadic half-widths (exact in Fraction): inside a texel, fractional, past the screen
+    a = rng.choice([0.25, 0.5, 0.625, 1.0, 1.375, 2.75, 4.5, 40.0], size=(h, w))
+    a[0, 0] = np.nan
+    got = AS.box_means(chans, a, sums="fixed")
+    assert np.isnan(got[0, 0]).all()
+    bound = fixed_point_bound(chans)
+    for i in range(h):
+        for j in range(w):
+            if (i, j) == (0, 0):
+                continue
+            err = exact_errors(got, chans, i, j, a[i, j])
+            assert np.all(err <= bound), (i, j, a[i, j], err, bound)
+
+
+def test_fixed_box_means_at_a_720p_sized_frame():
+    # 611 x 1023: F = 61 - 20 = 41 bits, the precision of a 1280 x 720 frame
+    h, w = 611, 1023
+    assert AS.fixed_point_bits(h, w) == AS.fixed_point_bits(720, 1280) == 41
+    rng = np.random.default_rng(5)
+    chans = odd_channels(rng, h, w)[..., :4]
+    a = np.full((h, w), 9.625)
+    a[300, 500] = 0.375
+    got = AS.box_means(chans, a, sums="fixed")
+    bound = fixed_point_bound(chans)
+    for i, j in [(0, 0), (300, 500), (305, 1022), (610, 17), (200, 333)]:
+        err = exact_errors(got, chans, i, j, a[i, j])
+        assert np.all(err <= bound), (i, j, err, bound)
+
+
+def test_fixed_box_means_keep_a_flat_footprint_exact():
+    # a constant channel: every rectangle's deviation from the pixel is the integer 0, so
+    # the mean is the pixel's fixed-point value exactly (a dyadic value: the value itself)
+    chans = np.full((9, 14, 2), 0.3125)
+    chans[..., 1] = 1.0
+    got = AS.box_means(chans, np.full((9, 14), 3.3), sums="fixed")
+    assert np.all(got[..., 0] == 0.3125) and np.all(got[..., 1] == 1.0)
+
+
+def test_fixed_point_bits_keep_every_sum_in_int64():
+    for h, w in [(1, 1), (720, 1280), (2160, 3840), (8191, 8191)]:
+        bits = AS.fixed_point_bits(h, w)
+        # |texel| < 2^F, so |deviation| < 2 H W 2^F <= 2^62 and each texel exact in float64
+        assert 2 * h * w * 2**bits <= 2**62 and bits <= 52
+
+
+def test_box_means_rejects_unknown_sums():
+    with pytest.raises(ValueError, match="sums"):
+        AS.box_means(np.ones((4, 4, 1)), np.ones((4, 4)), sums="int")

@@ -351,3 +351,34 @@ def test_16_bit_storage_keeps_a_flat_plane_at_one_half(dtype):
 
 def test_docstring_examples():
     assert doctest.testmod(M, raise_on_error=False).failed == 0
+
+
+# --------------------------------------------------------------------------- fixed-point sums
+
+
+# The int64 fixed-point tables round each channel to 2^-42 of its peak (at 720p; 2^-53
+# here) instead of keeping ~106 bits. Measured on the sushi bar at 1280 x 720 (python
+# benchmarks/mbvo_sums.py): float64 MBVO moves by at most 1.6e-4 (99.99 % of pixels below
+# 4.5e-5), float32 MBVO not at all. Stated bound: 1e-3, a quarter of an 8-bit level.
+SUMS_BOUND = 1e-3
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("ramp", M.RAMPS)
+def test_fixed_sums_stay_within_the_bound_of_double_double(floor_case, dtype, ramp):
+    rng = np.random.default_rng(21)
+    # blocks of depths over two decades, a few empty, at an odd size, plus a tilted floor
+    z = np.kron(rng.uniform(0.5, 50.0, (9, 14)), np.ones((7, 9)))[:61, :123]
+    z[rng.uniform(size=z.shape) < 0.01] = np.nan
+    floor, r, _, _ = floor_case
+    for depth, radius in ((z, 0.8), (floor, r)):
+        fixed = M.mbvo(depth, radius, FOV, ramp=ramp, dtype=dtype, sums="fixed")
+        dd = M.mbvo(depth, radius, FOV, ramp=ramp, dtype=dtype, sums="double-double")
+        np.testing.assert_array_equal(np.isnan(fixed), np.isnan(depth))
+        assert np.nanmax(np.abs(fixed - dd)) <= SUMS_BOUND
+
+
+def test_fixed_sums_are_the_default_and_double_double_is_available():
+    assert M.SUMS == "fixed"
+    with pytest.raises(ValueError, match="sums"):
+        M.mbvo(np.full((4, 5), 2.0), 0.3, FOV, sums="float")

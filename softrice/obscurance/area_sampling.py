@@ -66,6 +66,18 @@ next to a 1000 m wall, to 1e-3 of a float64 two-pass sum, which plain float64 ta
 without a global offset) miss. The channels are rounded to ``dtype`` before (the precision of
 the texture they would be rendered to) and the means after.
 
+``sums="fixed"`` (``box_means``; MBVO's default, whose channels lie in [0, 1]) builds the
+tables in int64 fixed point instead: each channel is scaled by a power of two (exact) so its
+peak magnitude is below ``2^F``, ``F = fixed_point_bits(H, W)`` (41 at 1280 x 720), and
+rounded to an integer; sums and box differences of integers are exact, and ``F`` is small
+enough that no sum leaves int64. Each rectangle's deviation from the pixel is again exact
+(0 on a flat footprint) and rounded to float64 once, so a mean is off by at most half a step,
+``2^-(F+1)`` of the channel's peak, plus float64 rounding (a test holds the means to that
+against exact rational box means at odd sizes). Half the table's bytes of the double-double
+pair, and integer adds: the box lookups, which are bound by reading 16 table entries per
+pixel, take about half the time. Area sampling keeps double-double: its ``z^2`` channel in
+metres needs ~1e-12 of its peak.
+
 ``"mip"`` (the seed's method): one trilinear lookup in the channels' box mip pyramid
 (``softrice.shadows.filtering.generate_mipmaps``, stored in ``dtype``; Williams, "Pyramidal
 parametrics", SIGGRAPH 1983) at level ``L = log2(2 r_px) + level_bias`` (a texel of level
@@ -132,6 +144,8 @@ LEVEL_BIAS = math.log2(math.sqrt(0.2))
 #: How the footprint is looked up: box mip pyramid (trilinear) or summed-area tables.
 FOOTPRINTS = ("mip", "sat")
 FOOTPRINT = "sat"
+#: How the summed-area tables sum (``box_means``): double-double floats or int64 fixed point.
+SUMS = ("double-double", "fixed")
 #: Half-width of the summed-area square in units of r_px: a square of half-width a has the
 #: per-axis variance a^2 / 3 of the chord-weighted disk's 0.2 r_px^2 (module docstring).
 SAT_HALF_WIDTH = math.sqrt(0.6)
@@ -388,6 +402,17 @@ def _axis_pieces(lo, hi, nodes, weights):
     weights[2] = hi - nodes[2]
 
 
+@njit(cache=True, inline="always")
+def _square_pieces(i, j, a, height, width, nx, wx, ny, wy):
+    """The square of half-width ``a`` around pixel ``(i, j)``'s centre, clipped to the screen,
+    as ``_axis_pieces`` along x and y; returns its area."""
+    x0, x1 = max(j + 0.5 - a, 0.0), min(j + 0.5 + a, float(width))
+    y0, y1 = max(i + 0.5 - a, 0.0), min(i + 0.5 + a, float(height))
+    _axis_pieces(x0, x1, nx, wx)
+    _axis_pieces(y0, y1, ny, wy)
+    return (x1 - x0) * (y1 - y0)
+
+
 @njit(cache=True, parallel=True)
 def _box_kernel(channels, hi, lo, half, out):
     """Mean of ``channels`` over the square ``[j + 1/2 -+ a] x [i + 1/2 -+ a]``
@@ -421,11 +446,7 @@ def _box_kernel(channels, hi, lo, half, out):
                 for c in range(n_ch):
                     out[i, j, c] = channels[i, j, c]
                 continue
-            x0, x1 = max(j + 0.5 - a, 0.0), min(j + 0.5 + a, float(width))
-            y0, y1 = max(i + 0.5 - a, 0.0), min(i + 0.5 + a, float(height))
-            _axis_pieces(x0, x1, nx, wx)
-            _axis_pieces(y0, y1, ny, wy)
-            area = (x1 - x0) * (y1 - y0)
+            area = _square_pieces(i, j, a, height, width, nx, wx, ny, wy)
             for c in range(n_ch):
                 v_hi[c], v_lo[c] = _split(channels[i, j, c])
                 deviation[c] = 0.0
@@ -452,15 +473,128 @@ def _box_kernel(channels, hi, lo, half, out):
                 out[i, j, c] = channels[i, j, c] + deviation[c] / area
 
 
-def box_means(channels: np.ndarray, half_width: np.ndarray) -> np.ndarray:
+def fixed_point_bits(height: int, width: int) -> int:
+    """Fractional bits ``F`` of the fixed-point tables of an ``height x width`` frame.
+
+    Each channel is scaled by a power of two so its largest magnitude is below ``2^F``
+    and rounded to an integer; a table entry then sums at most ``H W < 2^n`` of them
+    (``n = (H W).bit_length()``), so with ``F <= 61 - n`` every entry, every rectangle's
+    sum ``B`` and every deviation ``B - n v`` stays below ``2^62`` in magnitude: int64 holds
+    them all exactly. ``F <= 52`` keeps each texel's integer exact in float64 too.
+
+    Parameters
+    ----------
+    height, width : int
+        The frame's size in pixels, >= 1.
+
+    Returns
+    -------
+    int
+        ``min(52, 61 - (height * width).bit_length())``.
+
+    Examples
+    --------
+    >>> fixed_point_bits(720, 1280), fixed_point_bits(3, 5)
+    (41, 52)
+    """
+    validation.integer(height, "height", 1)
+    validation.integer(width, "width", 1)
+    return min(52, 61 - (int(height) * int(width)).bit_length())
+
+
+def fixed_point_scales(channels: np.ndarray) -> np.ndarray:
+    """(C,) float64 powers of two ``2^(F - e_c)``, ``2^e_c`` the smallest power of two above
+    channel ``c``'s largest magnitude (``F = fixed_point_bits``): ``x * scale`` is exact and
+    below ``2^F`` in magnitude; an all-zero channel gets ``2^F``."""
+    h, w, _ = channels.shape
+    bits = fixed_point_bits(h, w)
+    peak = np.abs(channels).max(axis=(0, 1)) if channels.size else np.zeros(channels.shape[2])
+    exponent = np.where(peak > 0, np.frexp(peak)[1], 0)  # peak < 2^exponent
+    return np.ldexp(1.0, bits - exponent)
+
+
+@njit(cache=True, inline="always")
+def _to_fixed(x, scale):
+    """``x * scale`` (exact: a power of two) rounded to the nearest integer, halves up."""
+    return np.int64(math.floor(x * scale + 0.5))
+
+
+@njit(cache=True, parallel=True)
+def _fixed_sat_kernel(channels, scale, table):
+    """Summed-area table (H + 1, W + 1, C) of the fixed-point channels
+    ``_to_fixed(channels, scale)`` in int64: exact integer sums (``fixed_point_bits``), so
+    any order of additions gives the same table; rows in parallel, then blocks of columns."""
+    height, width, n_ch = channels.shape
+    for i in prange(height):
+        for j in range(width):
+            for c in range(n_ch):
+                table[i + 1, j + 1, c] = table[i + 1, j, c] + _to_fixed(channels[i, j, c], scale[c])
+    for block in prange((width + _SAT_BLOCK - 1) // _SAT_BLOCK):
+        j0 = 1 + block * _SAT_BLOCK
+        j1 = min(j0 + _SAT_BLOCK, width + 1)
+        for i in range(1, height + 1):
+            for j in range(j0, j1):
+                for c in range(n_ch):
+                    table[i, j, c] += table[i - 1, j, c]
+
+
+@njit(cache=True, parallel=True)
+def _fixed_box_kernel(channels, scale, table, half, out):
+    """As :func:`_box_kernel` from the int64 table of :func:`_fixed_sat_kernel`: each of the
+    3 x 3 rectangles' deviation ``B - n v`` from the pixel's fixed-point value ``v`` is an
+    exact integer (0 where the footprint is flat), rounded once to float64 and weighted; the
+    mean is ``(v + sum of weighted deviations / area) / scale``."""
+    height, width, n_ch = channels.shape
+    for i in prange(height):
+        nx = np.empty(4, np.int64)
+        ny = np.empty(4, np.int64)
+        wx = np.empty(3)
+        wy = np.empty(3)
+        x_diff = np.empty((4, 3, n_ch), np.int64)  # table differences along x at the y nodes
+        v = np.empty(n_ch, np.int64)
+        deviation = np.empty(n_ch)
+        for j in range(width):
+            a = half[i, j]
+            if not (a == a):
+                for c in range(n_ch):
+                    out[i, j, c] = np.nan
+                continue
+            for c in range(n_ch):
+                v[c] = _to_fixed(channels[i, j, c], scale[c])
+            if a <= 0.5:  # the square lies inside the pixel's own texel
+                for c in range(n_ch):
+                    out[i, j, c] = v[c] / scale[c]
+                continue
+            area = _square_pieces(i, j, a, height, width, nx, wx, ny, wy)
+            for q in range(4):
+                for p in range(3):
+                    y, x_a, x_b = ny[q], nx[p], nx[p + 1]
+                    for c in range(n_ch):
+                        x_diff[q, p, c] = table[y, x_b, c] - table[y, x_a, c]
+            for c in range(n_ch):
+                deviation[c] = 0.0
+            for q in range(3):
+                for p in range(3):
+                    n = (nx[p + 1] - nx[p]) * (ny[q + 1] - ny[q])
+                    weight = wx[p] * wy[q]
+                    for c in range(n_ch):
+                        d = x_diff[q + 1, p, c] - x_diff[q, p, c] - n * v[c]
+                        deviation[c] += weight * float(d)
+            for c in range(n_ch):
+                out[i, j, c] = (v[c] + deviation[c] / area) / scale[c]
+
+
+def box_means(
+    channels: np.ndarray, half_width: np.ndarray, sums: str = "double-double"
+) -> np.ndarray:
     """Exact means of ``channels`` over squares centred on each pixel centre.
 
     The square of pixel ``(i, j)`` is ``[j + 1/2 - a, j + 1/2 + a] x [i + 1/2 - a,
     i + 1/2 + a]`` with ``a = half_width[i, j]``, clipped to the screen; each texel counts
     with the area of it that the square covers (texel values are constant over the texel,
     as the line sampler's nearest lookups see them). A square that stays inside the pixel's
-    own texel (``a <= 1/2``) returns the texel. Computed from double-double summed-area
-    tables, each rectangle's sum taken relative to the pixel's value (module docstring).
+    own texel (``a <= 1/2``) returns the texel. Computed from summed-area tables, each
+    rectangle's sum taken relative to the pixel's value (module docstring).
 
     Parameters
     ----------
@@ -468,6 +602,12 @@ def box_means(channels: np.ndarray, half_width: np.ndarray) -> np.ndarray:
         (H, W, C) finite values (store empty texels as coverage 0, not as infinity).
     half_width : numpy.ndarray
         (H, W) half-widths in pixels, finite and >= 0, or NaN.
+    sums : {"double-double", "fixed"}
+        ``"double-double"``: float64 channels summed in double-double (~106 bits, exact
+        to the float64 rounding of each deviation). ``"fixed"``: each channel rounded to
+        ``fixed_point_bits(H, W)`` bits below its largest magnitude (41 at 1280 x 720) and
+        summed exactly in int64, faster; each mean is within ``2^-(F+1)`` of the largest
+        magnitude (plus float64 rounding) of the exact mean (module docstring).
 
     Returns
     -------
@@ -485,7 +625,10 @@ def box_means(channels: np.ndarray, half_width: np.ndarray) -> np.ndarray:
     >>> ramp = np.arange(5.0)[None, :, None].repeat(3, axis=0)  # 3 x 5, value = column
     >>> box_means(ramp, np.full((3, 5), 1.0))[1, :, 0].tolist()  # 2 x 2 squares, clipped
     [0.3333333333333333, 1.0, 2.0, 3.0, 3.6666666666666665]
+    >>> box_means(ramp, np.full((3, 5), 1.0), sums="fixed")[1, :, 0].tolist()
+    [0.3333333333333333, 1.0, 2.0, 3.0, 3.6666666666666665]
     """
+    validation.choice(sums, "sums", SUMS)
     ch = np.ascontiguousarray(channels, dtype=np.float64)
     a = np.ascontiguousarray(half_width, dtype=np.float64)
     if ch.ndim != 3 or ch.shape[:2] != a.shape:
@@ -497,10 +640,16 @@ def box_means(channels: np.ndarray, half_width: np.ndarray) -> np.ndarray:
     if not np.isfinite(ch).all():
         raise ValueError("channels must be finite (store empty texels as coverage 0)")
     h, w, n_ch = ch.shape
+    out = np.empty(ch.shape)
+    if sums == "fixed":
+        scale = fixed_point_scales(ch)
+        table = np.zeros((h + 1, w + 1, n_ch), np.int64)
+        _fixed_sat_kernel(ch, scale, table)
+        _fixed_box_kernel(ch, scale, table, a, out)
+        return out
     hi = np.zeros((h + 1, w + 1, n_ch))
     lo = np.zeros((h + 1, w + 1, n_ch))
     _sat_kernel(ch, hi, lo)
-    out = np.empty(ch.shape)
     _box_kernel(ch, hi, lo, a, out)
     return out
 
@@ -514,6 +663,7 @@ def footprint_means(
     dtype=np.float64,
     level_bias: float = LEVEL_BIAS,
     footprint: str = FOOTPRINT,
+    sums: str = "double-double",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Means of ``channels`` over the footprints of disks of radius ``r_px``.
 
@@ -533,6 +683,8 @@ def footprint_means(
         centred on the pixel (``box_means``). ``"mip"``: the trilinear lookup in the box
         mip pyramid (``generate_mipmaps``) between the true texel centres
         (``mip_texel_centres``), at level ``mip_level(r_px, ..., level_bias)``.
+    sums : {"double-double", "fixed"}
+        How the ``"sat"`` tables sum (``box_means``); ignored by ``"mip"``.
 
     Returns
     -------
@@ -558,6 +710,7 @@ def footprint_means(
     """
     dt = validation.float_type(dtype)
     validation.choice(footprint, "footprint", FOOTPRINTS)
+    validation.choice(sums, "sums", SUMS)
     ch = np.asarray(channels)
     r_px = np.asarray(r_px, dtype=np.float64)
     if ch.ndim != 3 or ch.shape[:2] != r_px.shape:
@@ -567,7 +720,7 @@ def footprint_means(
     bias = validation.number(level_bias, "level_bias", -8.0, 8.0, unit="mip levels")
     if footprint == "sat":
         half = SAT_HALF_WIDTH * r_px
-        return box_means(ch.astype(dt), half).astype(dt), half
+        return box_means(ch.astype(dt), half, sums).astype(dt), half
     means, level = _mip_means(ch.astype(dt), r_px, bias)
     return means.astype(dt), level
 

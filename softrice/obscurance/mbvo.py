@@ -26,7 +26,9 @@ Steps per pixel:
 2. The moments ``b_j = E[u^j]``, j = 1..4, of the covered texels of the footprint: box
    means of ``(c, c u, c u^2, c u^3, c u^4)`` over the footprint, as area sampling's
    (``area_sampling.footprint_means``: by default the exact mean over a square centred on the
-   pixel from double-double summed-area tables, ``footprint="sat"``, or a trilinear mipmap
+   pixel from int64 fixed-point summed-area tables, ``footprint="sat"``, ``sums="fixed"``
+   (each channel rounded to ``2^-42`` at 1280 x 720: MBVO moves by at most 1.6e-4 from
+   double-double tables on the sushi bar, ``sums="double-double"``), or a trilinear mipmap
    lookup, ``"mip"``; ``c`` = coverage, empty texels are depth +inf, a point mass behind
    every chord, hence the factor ``coverage``).
 3. ``msm.canonical_representation(b, u_pin, alpha)`` (biased as MSM does) gives supports
@@ -90,6 +92,8 @@ WARP_BY_DTYPE = {np.dtype(np.float32): "depth", np.dtype(np.float64): "log"}
 ALPHA = {np.dtype(np.float32): 3e-6, np.dtype(np.float64): 1e-9}
 ALPHA_16BIT = 3e-5  # with storage="msm16", as for 16-bit moment shadow maps
 STORAGES = ("float", "msm16")
+#: How the summed-area tables sum: int64 fixed point (the moments' channels lie in [0, 1]).
+SUMS = "fixed"
 
 
 class Warp:
@@ -144,6 +148,7 @@ def footprint_moments(
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
     storage: str = "float",
+    sums: str = SUMS,
 ) -> tuple[np.ndarray, np.ndarray, Warp, np.ndarray]:
     """The moments ``b_j = E[u^j]``, j = 1..4, of the normalised depths under each footprint.
 
@@ -160,6 +165,10 @@ def footprint_moments(
         ``"msm16"`` first rounds every texel's moments to 16 bits with moment shadow
         mapping's optimized quantization (``msm.quantize`` / ``msm.dequantize``), as a
         16-bit moment texture would hold them.
+    sums : {"fixed", "double-double"}
+        How the ``"sat"`` tables sum (``area_sampling.box_means``): int64 fixed point
+        (default, faster; the channels lie in [0, 1], rounded to ``2^-42`` at 1280 x 720)
+        or double-double.
 
     Returns
     -------
@@ -197,7 +206,7 @@ def footprint_moments(
     else:
         u2 = u * u
         chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
-    m, size = footprint_means(chans, r_px, dt, level_bias, footprint)
+    m, size = footprint_means(chans, r_px, dt, level_bias, footprint, sums)
     with np.errstate(divide="ignore", invalid="ignore"):
         b = m[..., 1:] / m[..., :1]
     b = np.where(covered[..., None], b, np.nan).astype(dt)
@@ -263,12 +272,13 @@ def mbvo_terms(
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
     storage: str = "float",
+    sums: str = SUMS,
 ) -> dict[str, np.ndarray]:
     """The intermediate buffers of ``mbvo``: moments, coverage and the three-point fit.
 
     Parameters
     ----------
-    view_depth, radius, fov_y, warp, footprint, level_bias, dtype, storage
+    view_depth, radius, fov_y, warp, footprint, level_bias, dtype, storage, sums
         As for ``mbvo``.
     pin : {"pixel", "mean"}
         The canonical representation's pinned support: the pixel's depth or the
@@ -299,7 +309,7 @@ def mbvo_terms(
     d = check_view_depth(view_depth)
     b, coverage, wp, size = footprint_moments(
         d, radius, fov_y, warp=warp, footprint=footprint, level_bias=level_bias, dtype=dt,
-        storage=storage,
+        storage=storage, sums=sums,
     )  # fmt: skip
     if pin == "pixel":
         u_pin = np.where(np.isnan(d), np.nan, wp.to_u(np.where(np.isnan(d), 1.0, d)))
@@ -327,6 +337,7 @@ def mbvo(
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
     storage: str = "float",
+    sums: str = SUMS,
 ) -> np.ndarray:
     """Moment-based volumetric obscurance: ``O = coverage * sum_i w_i f(z_i)``.
 
@@ -354,6 +365,8 @@ def mbvo(
     storage : {"float", "msm16"}
         Moments kept in ``dtype`` or rounded to 16 bits per texel first
         (``footprint_moments``).
+    sums : {"fixed", "double-double"}
+        How the ``"sat"`` footprint's tables sum (``footprint_moments``).
 
     Returns
     -------
@@ -381,7 +394,7 @@ def mbvo(
     d = check_view_depth(view_depth)
     t = mbvo_terms(
         d, r, fov_y, pin=pin, warp=warp, alpha=alpha, footprint=footprint,
-        level_bias=level_bias, dtype=dtype, storage=storage,
+        level_bias=level_bias, dtype=dtype, storage=storage, sums=sums,
     )  # fmt: skip
     f = occupancy(t["z"], d[..., None], r, ramp)
     with np.errstate(invalid="ignore"):
