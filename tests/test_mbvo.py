@@ -382,3 +382,36 @@ def test_fixed_sums_are_the_default_and_double_double_is_available():
     assert M.SUMS == "fixed"
     with pytest.raises(ValueError, match="sums"):
         M.mbvo(np.full((4, 5), 2.0), 0.3, FOV, sums="float")
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_moments_kernels_equal_the_public_functions_bit_for_bit(dtype):
+    # footprint_moments builds its channels and divides in kernels: the same bits as
+    # stacking the channels in NumPy, footprint_means and dividing there
+    rng = np.random.default_rng(31)
+    z = np.kron(rng.uniform(0.5, 40.0, (7, 11)), np.ones((5, 7)))[:33, :71]
+    z[rng.uniform(size=z.shape) < 0.05] = np.nan
+    b, coverage, wp, _ = M.footprint_moments(z, 0.6, FOV, dtype=dtype)
+    covered = ~np.isnan(z)
+    u = np.where(covered, wp.to_u(np.where(covered, z, 1.0)), 0.0).astype(dtype)
+    c = covered.astype(dtype)
+    u2 = u * u
+    chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
+    m, _ = AS.footprint_means(chans, pixel_radius(z, 0.6, FOV), dtype, sums="fixed")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want_b = np.where(covered[..., None], m[..., 1:] / m[..., :1], np.nan)
+    np.testing.assert_array_equal(b, want_b.astype(dtype))
+    np.testing.assert_array_equal(coverage, np.where(covered, m[..., 0], np.nan).astype(dtype))
+
+
+@pytest.mark.parametrize("ramp", M.RAMPS)
+def test_expectation_kernel_equals_occupancy_bit_for_bit(ramp):
+    rng = np.random.default_rng(32)
+    z = np.kron(rng.uniform(0.5, 40.0, (7, 11)), np.ones((5, 7)))[:33, :71].astype(np.float32)
+    z[rng.uniform(size=z.shape) < 0.05] = np.nan
+    t = M.mbvo_terms(z, 0.6, FOV)
+    f = M.occupancy(t["z"], z[..., None], 0.6, ramp)
+    with np.errstate(invalid="ignore"):
+        o = np.clip(t["coverage"] * (t["w"].astype(np.float64) * f).sum(axis=-1), 0.0, 1.0)
+    want = np.where(np.isnan(z), np.nan, o).astype(np.float32)
+    np.testing.assert_array_equal(M.mbvo(z, 0.6, FOV, ramp=ramp), want)

@@ -507,10 +507,26 @@ def fixed_point_scales(channels: np.ndarray) -> np.ndarray:
     channel ``c``'s largest magnitude (``F = fixed_point_bits``): ``x * scale`` is exact and
     below ``2^F`` in magnitude; an all-zero channel gets ``2^F``."""
     h, w, _ = channels.shape
-    bits = fixed_point_bits(h, w)
-    peak = np.abs(channels).max(axis=(0, 1)) if channels.size else np.zeros(channels.shape[2])
+    return _scales_of_peaks(np.abs(channels).max(axis=(0, 1)), h, w)
+
+
+def _scales_of_peaks(peak: np.ndarray, height: int, width: int) -> np.ndarray:
+    """``fixed_point_scales`` from the channels' largest magnitudes ``peak`` (C,)."""
     exponent = np.where(peak > 0, np.frexp(peak)[1], 0)  # peak < 2^exponent
-    return np.ldexp(1.0, bits - exponent)
+    return np.ldexp(1.0, fixed_point_bits(height, width) - exponent)
+
+
+def _fixed_box_means(channels: np.ndarray, half_width: np.ndarray, peak: np.ndarray) -> np.ndarray:
+    """``box_means(channels, half_width, sums="fixed")`` without the input checks, for
+    callers that built the channels themselves: (H, W, C) finite float64, C-contiguous;
+    ``peak`` (C,) their largest magnitudes (``np.abs(channels).max(axis=(0, 1))``)."""
+    h, w, n_ch = channels.shape
+    scale = _scales_of_peaks(np.asarray(peak, np.float64), h, w)
+    table = np.zeros((h + 1, w + 1, n_ch), np.int64)
+    out = np.empty(channels.shape)
+    _fixed_sat_kernel(channels, scale, table)
+    _fixed_box_kernel(channels, scale, table, half_width, out)
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -639,14 +655,10 @@ def box_means(
         raise ValueError("half_width must be finite pixels >= 0 (or NaN)")
     if not np.isfinite(ch).all():
         raise ValueError("channels must be finite (store empty texels as coverage 0)")
+    if sums == "fixed":
+        return _fixed_box_means(ch, a, np.abs(ch).max(axis=(0, 1)))
     h, w, n_ch = ch.shape
     out = np.empty(ch.shape)
-    if sums == "fixed":
-        scale = fixed_point_scales(ch)
-        table = np.zeros((h + 1, w + 1, n_ch), np.int64)
-        _fixed_sat_kernel(ch, scale, table)
-        _fixed_box_kernel(ch, scale, table, a, out)
-        return out
     hi = np.zeros((h + 1, w + 1, n_ch))
     lo = np.zeros((h + 1, w + 1, n_ch))
     _sat_kernel(ch, hi, lo)

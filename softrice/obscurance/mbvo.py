@@ -67,6 +67,7 @@ obscurance integral); ``docs/techniques.md``, "Moment-based volumetric obscuranc
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from softrice import msm, validation
@@ -74,7 +75,9 @@ from softrice.obscurance._common import check_radius, check_view_depth, pixel_ra
 from softrice.obscurance.area_sampling import (
     FOOTPRINT,
     LEVEL_BIAS,
+    SAT_HALF_WIDTH,
     WARPS,
+    _fixed_box_means,
     footprint_means,
     unwarp_depth,
     warp_depth,
@@ -136,6 +139,45 @@ class Warp:
     def to_depth(self, u: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`to_u` (float64), for any real ``u`` (may be +inf)."""
         return unwarp_depth((np.asarray(u, dtype=np.float64) - self.offset) / self.scale, self.kind)
+
+
+@njit(cache=True)
+def _moment_channels(u, c, out, peak):
+    """``out[i, j] = (c, c u, c u^2, c u^3, c u^4)`` as float64, each product rounded in
+    ``u``'s dtype (``u^2`` once, then ``u^2 u`` and ``u^2 u^2``); ``peak`` gets each
+    channel's largest magnitude."""
+    height, width = u.shape
+    for k in range(5):
+        peak[k] = 0.0
+    for i in range(height):
+        for j in range(width):
+            x, cx = u[i, j], c[i, j]
+            x2 = x * x
+            out[i, j, 0] = cx
+            out[i, j, 1] = cx * x
+            out[i, j, 2] = cx * x2
+            out[i, j, 3] = cx * (x2 * x)
+            out[i, j, 4] = cx * (x2 * x2)
+            for k in range(5):
+                peak[k] = max(peak[k], abs(out[i, j, k]))
+
+
+@njit(cache=True, error_model="numpy")
+def _moments_of_means(m, covered, b, coverage):
+    """``coverage = m_0`` and ``b_k = m_k / m_0`` (k = 1..4) in ``b``'s dtype, the means
+    rounded to it first; NaN where not covered."""
+    height, width = covered.shape
+    for i in range(height):
+        for j in range(width):
+            if not covered[i, j]:
+                coverage[i, j] = np.nan
+                for k in range(4):
+                    b[i, j, k] = np.nan
+                continue
+            coverage[i, j] = m[i, j, 0]
+            for k in range(4):
+                b[i, j, k] = m[i, j, k + 1]  # rounded to b's dtype
+                b[i, j, k] = b[i, j, k] / coverage[i, j]
 
 
 def footprint_moments(
@@ -204,13 +246,16 @@ def footprint_moments(
         q = msm.dequantize(msm.quantize(msm.moments(u, np.float64)), dt)
         chans = np.concatenate([c[..., None], c[..., None] * q], axis=-1)
     else:
-        u2 = u * u
-        chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
-    m, size = footprint_means(chans, r_px, dt, level_bias, footprint, sums)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        b = m[..., 1:] / m[..., :1]
-    b = np.where(covered[..., None], b, np.nan).astype(dt)
-    coverage = np.where(covered, m[..., 0], np.nan).astype(dt)
+        chans, peak = np.empty((*u.shape, 5)), np.empty(5)
+        _moment_channels(u, c, chans, peak)
+    if storage == "float" and footprint == "sat" and sums == "fixed":
+        validation.number(level_bias, "level_bias", -8.0, 8.0, unit="mip levels")
+        size = SAT_HALF_WIDTH * r_px  # footprint_means' "sat" branch without the copies
+        m = _fixed_box_means(chans, size, peak)
+    else:
+        m, size = footprint_means(chans, r_px, dt, level_bias, footprint, sums)
+    b, coverage = np.empty((*u.shape, 4), dt), np.empty(u.shape, dt)
+    _moments_of_means(m, covered, b, coverage)
     return b, coverage, w, size
 
 
@@ -258,6 +303,40 @@ def occupancy(z: np.ndarray, d: np.ndarray, radius: float, ramp: str = "continuo
     with np.errstate(over="ignore"):
         t = np.clip((z - d) / radius, -1.0, 1.0)
     return (1.0 - t) ** 2 * (2.0 + t) / 4.0
+
+
+@njit(cache=True, inline="always")
+def _clip(x, lo, hi):
+    """``np.clip`` of a scalar: NaN stays NaN."""
+    return lo if x < lo else (hi if x > hi else x)
+
+
+@njit(cache=True, error_model="numpy")
+def _expectation(z, w, d, coverage, radius, ramp, out):
+    """``out = clip(coverage * sum_k w_k occupancy(z_k), 0, 1)`` as float32, NaN where ``d``
+    is NaN: ``occupancy``'s arithmetic per pixel (``ramp`` indexes ``RAMPS``), the three
+    terms summed in order."""
+    height, width = d.shape
+    two_r = 2.0 * radius
+    for i in range(height):
+        for j in range(width):
+            dij = float(d[i, j])
+            if dij != dij:
+                out[i, j] = np.nan
+                continue
+            total = 0.0
+            for k in range(3):
+                zk = z[i, j, k]
+                if ramp == 0:  # continuous
+                    f = _clip((dij + radius - zk) / two_r, 0.0, 1.0)
+                elif ramp == 1:  # slide
+                    z_a = dij - radius
+                    f = 1.0 if zk < z_a else ((zk - z_a) / two_r if zk <= dij + radius else 0.0)
+                else:  # sphere
+                    t = _clip((zk - dij) / radius, -1.0, 1.0)
+                    f = (1.0 - t) ** 2 * (2.0 + t) / 4.0
+                total += float(w[i, j, k]) * f
+            out[i, j] = _clip(coverage[i, j] * total, 0.0, 1.0)
 
 
 def mbvo_terms(
@@ -396,7 +475,6 @@ def mbvo(
         d, r, fov_y, pin=pin, warp=warp, alpha=alpha, footprint=footprint,
         level_bias=level_bias, dtype=dtype, storage=storage, sums=sums,
     )  # fmt: skip
-    f = occupancy(t["z"], d[..., None], r, ramp)
-    with np.errstate(invalid="ignore"):
-        o = np.clip(t["coverage"] * (t["w"].astype(np.float64) * f).sum(axis=-1), 0.0, 1.0)
-    return np.where(np.isnan(d), np.nan, o).astype(np.float32)
+    o = np.empty(d.shape, np.float32)
+    _expectation(t["z"], t["w"], d, t["coverage"], r, RAMPS.index(ramp), o)
+    return o
