@@ -237,6 +237,14 @@ def footprint_moments(
     validation.choice(storage, "storage", STORAGES)
     dt = validation.float_type(dtype)
     d = check_view_depth(view_depth)
+    b, coverage, w, size, _ = _moments(d, radius, fov_y, warp, footprint, level_bias, dt,
+                                       storage, sums)  # fmt: skip
+    return b, coverage, w, size
+
+
+def _moments(d, radius, fov_y, warp, footprint, level_bias, dt, storage, sums):
+    """``footprint_moments`` of checked depths ``d`` and dtype ``dt``, and the normalised
+    depths ``u`` (in ``dt``, 0 where empty) it took the moments of."""
     r_px = pixel_radius(d, check_radius(radius), fov_y)
     w = Warp(d, WARP_BY_DTYPE[dt] if warp is None else warp)
     covered = ~np.isnan(d)
@@ -256,7 +264,7 @@ def footprint_moments(
         m, size = footprint_means(chans, r_px, dt, level_bias, footprint, sums)
     b, coverage = np.empty((*u.shape, 4), dt), np.empty(u.shape, dt)
     _moments_of_means(m, covered, b, coverage)
-    return b, coverage, w, size
+    return b, coverage, w, size, u
 
 
 def occupancy(z: np.ndarray, d: np.ndarray, radius: float, ramp: str = "continuous"):
@@ -386,12 +394,11 @@ def mbvo_terms(
     validation.choice(pin, "pin", PINS)
     dt = validation.float_type(dtype)
     d = check_view_depth(view_depth)
-    b, coverage, wp, size = footprint_moments(
-        d, radius, fov_y, warp=warp, footprint=footprint, level_bias=level_bias, dtype=dt,
-        storage=storage, sums=sums,
-    )  # fmt: skip
-    if pin == "pixel":
-        u_pin = np.where(np.isnan(d), np.nan, wp.to_u(np.where(np.isnan(d), 1.0, d)))
+    validation.choice(storage, "storage", STORAGES)
+    b, coverage, wp, size, u = _moments(d, radius, fov_y, warp, footprint, level_bias, dt,
+                                        storage, sums)  # fmt: skip
+    if pin == "pixel":  # the pixel's own u (rounded to dt as the canonical kernel takes it)
+        u_pin = np.where(np.isnan(d), np.nan, u)
     else:
         u_pin = b[..., 0]
     if alpha is None:
