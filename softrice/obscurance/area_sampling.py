@@ -503,9 +503,27 @@ def fixed_point_bits(height: int, width: int) -> int:
 
 
 def fixed_point_scales(channels: np.ndarray) -> np.ndarray:
-    """(C,) float64 powers of two ``2^(F - e_c)``, ``2^e_c`` the smallest power of two above
-    channel ``c``'s largest magnitude (``F = fixed_point_bits``): ``x * scale`` is exact and
-    below ``2^F`` in magnitude; an all-zero channel gets ``2^F``."""
+    """The power of two each channel is multiplied by before it is rounded to an integer.
+
+    Parameters
+    ----------
+    channels : numpy.ndarray
+        (H, W, C) finite values.
+
+    Returns
+    -------
+    numpy.ndarray
+        (C,) float64 ``2^(F - e_c)``, ``2^e_c`` the smallest power of two above channel
+        ``c``'s largest magnitude and ``F = fixed_point_bits(H, W)``: ``x * scale`` is exact
+        and below ``2^F`` in magnitude; an all-zero channel gets ``2^F``.
+
+    Examples
+    --------
+    >>> ch = np.zeros((3, 5, 3))
+    >>> ch[0, 0] = (1.0, 0.75, -3.0)
+    >>> np.log2(fixed_point_scales(ch)).tolist()  # F = 52 for 3 x 5
+    [51.0, 52.0, 50.0]
+    """
     h, w, _ = channels.shape
     return _scales_of_peaks(np.abs(channels).max(axis=(0, 1)), h, w)
 
