@@ -356,8 +356,8 @@ def test_docstring_examples():
 # --------------------------------------------------------------------------- fixed-point sums
 
 
-# The int64 fixed-point tables round each channel to 2^-42 of its peak (at 720p; 2^-53
-# here) instead of keeping ~106 bits. Measured on the sushi bar at 1280 x 720 (python
+# The int64 fixed-point tables round each channel to within 2^-42 (at 720p; finer at
+# these sizes) instead of keeping ~106 bits. Measured on the sushi bar at 1280 x 720 (python
 # benchmarks/mbvo_sums.py): float64 MBVO moves by at most 1.6e-4 (99.99 % of pixels below
 # 4.5e-5), float32 MBVO not at all. Stated bound: 1e-3, a quarter of an 8-bit level.
 SUMS_BOUND = 1e-3
