@@ -351,3 +351,67 @@ def test_16_bit_storage_keeps_a_flat_plane_at_one_half(dtype):
 
 def test_docstring_examples():
     assert doctest.testmod(M, raise_on_error=False).failed == 0
+
+
+# --------------------------------------------------------------------------- fixed-point sums
+
+
+# The int64 fixed-point tables round each channel to within 2^-42 (at 720p; finer at
+# these sizes) instead of keeping ~106 bits. Measured on the sushi bar at 1280 x 720 (python
+# benchmarks/mbvo_sums.py): float64 MBVO moves by at most 1.6e-4 (99.99 % of pixels below
+# 4.5e-5), float32 MBVO not at all. Stated bound: 1e-3, a quarter of an 8-bit level.
+SUMS_BOUND = 1e-3
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("ramp", M.RAMPS)
+def test_fixed_sums_stay_within_the_bound_of_double_double(floor_case, dtype, ramp):
+    rng = np.random.default_rng(21)
+    # blocks of depths over two decades, a few empty, at an odd size, plus a tilted floor
+    z = np.kron(rng.uniform(0.5, 50.0, (9, 14)), np.ones((7, 9)))[:61, :123]
+    z[rng.uniform(size=z.shape) < 0.01] = np.nan
+    floor, r, _, _ = floor_case
+    for depth, radius in ((z, 0.8), (floor, r)):
+        fixed = M.mbvo(depth, radius, FOV, ramp=ramp, dtype=dtype, sums="fixed")
+        dd = M.mbvo(depth, radius, FOV, ramp=ramp, dtype=dtype, sums="double-double")
+        np.testing.assert_array_equal(np.isnan(fixed), np.isnan(depth))
+        assert np.nanmax(np.abs(fixed - dd)) <= SUMS_BOUND
+
+
+def test_fixed_sums_are_the_default_and_double_double_is_available():
+    assert M.SUMS == "fixed"
+    with pytest.raises(ValueError, match="sums"):
+        M.mbvo(np.full((4, 5), 2.0), 0.3, FOV, sums="float")
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_moments_kernels_equal_the_public_functions_bit_for_bit(dtype):
+    # footprint_moments builds its channels and divides in kernels: the same bits as
+    # stacking the channels in NumPy, footprint_means and dividing there
+    rng = np.random.default_rng(31)
+    z = np.kron(rng.uniform(0.5, 40.0, (7, 11)), np.ones((5, 7)))[:33, :71]
+    z[rng.uniform(size=z.shape) < 0.05] = np.nan
+    b, coverage, wp, _ = M.footprint_moments(z, 0.6, FOV, dtype=dtype)
+    covered = ~np.isnan(z)
+    u = np.where(covered, wp.to_u(np.where(covered, z, 1.0)), 0.0).astype(dtype)
+    c = covered.astype(dtype)
+    u2 = u * u
+    chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
+    m, _ = AS.footprint_means(chans, pixel_radius(z, 0.6, FOV), dtype, sums="fixed")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want_b = np.where(covered[..., None], m[..., 1:] / m[..., :1], np.nan)
+    np.testing.assert_array_equal(b, want_b.astype(dtype))
+    np.testing.assert_array_equal(coverage, np.where(covered, m[..., 0], np.nan).astype(dtype))
+
+
+@pytest.mark.parametrize("ramp", M.RAMPS)
+def test_expectation_kernel_equals_occupancy_bit_for_bit(ramp):
+    rng = np.random.default_rng(32)
+    z = np.kron(rng.uniform(0.5, 40.0, (7, 11)), np.ones((5, 7)))[:33, :71].astype(np.float32)
+    z[rng.uniform(size=z.shape) < 0.05] = np.nan
+    t = M.mbvo_terms(z, 0.6, FOV)
+    f = M.occupancy(t["z"], z[..., None], 0.6, ramp)
+    with np.errstate(invalid="ignore"):
+        o = np.clip(t["coverage"] * (t["w"].astype(np.float64) * f).sum(axis=-1), 0.0, 1.0)
+    want = np.where(np.isnan(z), np.nan, o).astype(np.float32)
+    np.testing.assert_array_equal(M.mbvo(z, 0.6, FOV, ramp=ramp), want)

@@ -26,7 +26,9 @@ Steps per pixel:
 2. The moments ``b_j = E[u^j]``, j = 1..4, of the covered texels of the footprint: box
    means of ``(c, c u, c u^2, c u^3, c u^4)`` over the footprint, as area sampling's
    (``area_sampling.footprint_means``: by default the exact mean over a square centred on the
-   pixel from double-double summed-area tables, ``footprint="sat"``, or a trilinear mipmap
+   pixel from int64 fixed-point summed-area tables, ``footprint="sat"``, ``sums="fixed"``
+   (each channel rounded to within ``2^-42`` at 1280 x 720: MBVO moves by at most 1.6e-4 from
+   double-double tables on the sushi bar, ``sums="double-double"``), or a trilinear mipmap
    lookup, ``"mip"``; ``c`` = coverage, empty texels are depth +inf, a point mass behind
    every chord, hence the factor ``coverage``).
 3. ``msm.canonical_representation(b, u_pin, alpha)`` (biased as MSM does) gives supports
@@ -65,6 +67,7 @@ obscurance integral); ``docs/techniques.md``, "Moment-based volumetric obscuranc
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 from softrice import msm, validation
@@ -72,7 +75,9 @@ from softrice.obscurance._common import check_radius, check_view_depth, pixel_ra
 from softrice.obscurance.area_sampling import (
     FOOTPRINT,
     LEVEL_BIAS,
+    SAT_HALF_WIDTH,
     WARPS,
+    _fixed_box_means,
     footprint_means,
     unwarp_depth,
     warp_depth,
@@ -90,6 +95,8 @@ WARP_BY_DTYPE = {np.dtype(np.float32): "depth", np.dtype(np.float64): "log"}
 ALPHA = {np.dtype(np.float32): 3e-6, np.dtype(np.float64): 1e-9}
 ALPHA_16BIT = 3e-5  # with storage="msm16", as for 16-bit moment shadow maps
 STORAGES = ("float", "msm16")
+#: How the summed-area tables sum: int64 fixed point (the moments' channels lie in [0, 1]).
+SUMS = "fixed"
 
 
 class Warp:
@@ -134,6 +141,45 @@ class Warp:
         return unwarp_depth((np.asarray(u, dtype=np.float64) - self.offset) / self.scale, self.kind)
 
 
+@njit(cache=True)
+def _moment_channels(u, c, out, peak):
+    """``out[i, j] = (c, c u, c u^2, c u^3, c u^4)`` as float64, each product rounded in
+    ``u``'s dtype (``u^2`` once, then ``u^2 u`` and ``u^2 u^2``); ``peak`` gets each
+    channel's largest magnitude."""
+    height, width = u.shape
+    for k in range(5):
+        peak[k] = 0.0
+    for i in range(height):
+        for j in range(width):
+            x, cx = u[i, j], c[i, j]
+            x2 = x * x
+            out[i, j, 0] = cx
+            out[i, j, 1] = cx * x
+            out[i, j, 2] = cx * x2
+            out[i, j, 3] = cx * (x2 * x)
+            out[i, j, 4] = cx * (x2 * x2)
+            for k in range(5):
+                peak[k] = max(peak[k], abs(out[i, j, k]))
+
+
+@njit(cache=True, error_model="numpy")
+def _moments_of_means(m, covered, b, coverage):
+    """``coverage = m_0`` and ``b_k = m_k / m_0`` (k = 1..4) in ``b``'s dtype, the means
+    rounded to it first; NaN where not covered."""
+    height, width = covered.shape
+    for i in range(height):
+        for j in range(width):
+            if not covered[i, j]:
+                coverage[i, j] = np.nan
+                for k in range(4):
+                    b[i, j, k] = np.nan
+                continue
+            coverage[i, j] = m[i, j, 0]
+            for k in range(4):
+                b[i, j, k] = m[i, j, k + 1]  # rounded to b's dtype
+                b[i, j, k] = b[i, j, k] / coverage[i, j]
+
+
 def footprint_moments(
     view_depth: ArrayLike,
     radius: float,
@@ -144,6 +190,7 @@ def footprint_moments(
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
     storage: str = "float",
+    sums: str = SUMS,
 ) -> tuple[np.ndarray, np.ndarray, Warp, np.ndarray]:
     """The moments ``b_j = E[u^j]``, j = 1..4, of the normalised depths under each footprint.
 
@@ -160,6 +207,10 @@ def footprint_moments(
         ``"msm16"`` first rounds every texel's moments to 16 bits with moment shadow
         mapping's optimized quantization (``msm.quantize`` / ``msm.dequantize``), as a
         16-bit moment texture would hold them.
+    sums : {"fixed", "double-double"}
+        How the ``"sat"`` tables sum (``area_sampling.box_means``): int64 fixed point
+        (default, faster; the channels lie in [0, 1], to within ``2^-42`` at 1280 x 720)
+        or double-double.
 
     Returns
     -------
@@ -186,6 +237,14 @@ def footprint_moments(
     validation.choice(storage, "storage", STORAGES)
     dt = validation.float_type(dtype)
     d = check_view_depth(view_depth)
+    b, coverage, w, size, _ = _moments(d, radius, fov_y, warp, footprint, level_bias, dt,
+                                       storage, sums)  # fmt: skip
+    return b, coverage, w, size
+
+
+def _moments(d, radius, fov_y, warp, footprint, level_bias, dt, storage, sums):
+    """``footprint_moments`` of checked depths ``d`` and dtype ``dt``, and the normalised
+    depths ``u`` (in ``dt``, 0 where empty) it took the moments of."""
     r_px = pixel_radius(d, check_radius(radius), fov_y)
     w = Warp(d, WARP_BY_DTYPE[dt] if warp is None else warp)
     covered = ~np.isnan(d)
@@ -195,14 +254,17 @@ def footprint_moments(
         q = msm.dequantize(msm.quantize(msm.moments(u, np.float64)), dt)
         chans = np.concatenate([c[..., None], c[..., None] * q], axis=-1)
     else:
-        u2 = u * u
-        chans = np.stack([c, c * u, c * u2, c * u2 * u, c * u2 * u2], axis=-1)
-    m, size = footprint_means(chans, r_px, dt, level_bias, footprint)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        b = m[..., 1:] / m[..., :1]
-    b = np.where(covered[..., None], b, np.nan).astype(dt)
-    coverage = np.where(covered, m[..., 0], np.nan).astype(dt)
-    return b, coverage, w, size
+        chans, peak = np.empty((*u.shape, 5)), np.empty(5)
+        _moment_channels(u, c, chans, peak)
+    if storage == "float" and footprint == "sat" and sums == "fixed":
+        validation.number(level_bias, "level_bias", -8.0, 8.0, unit="mip levels")
+        size = SAT_HALF_WIDTH * r_px  # footprint_means' "sat" branch without the copies
+        m = _fixed_box_means(chans, size, peak)
+    else:
+        m, size = footprint_means(chans, r_px, dt, level_bias, footprint, sums)
+    b, coverage = np.empty((*u.shape, 4), dt), np.empty(u.shape, dt)
+    _moments_of_means(m, covered, b, coverage)
+    return b, coverage, w, size, u
 
 
 def occupancy(z: np.ndarray, d: np.ndarray, radius: float, ramp: str = "continuous"):
@@ -251,6 +313,40 @@ def occupancy(z: np.ndarray, d: np.ndarray, radius: float, ramp: str = "continuo
     return (1.0 - t) ** 2 * (2.0 + t) / 4.0
 
 
+@njit(cache=True, inline="always")
+def _clip(x, lo, hi):
+    """``np.clip`` of a scalar: NaN stays NaN."""
+    return lo if x < lo else (hi if x > hi else x)
+
+
+@njit(cache=True, error_model="numpy")
+def _expectation(z, w, d, coverage, radius, ramp, out):
+    """``out = clip(coverage * sum_k w_k occupancy(z_k), 0, 1)`` as float32, NaN where ``d``
+    is NaN: ``occupancy``'s arithmetic per pixel (``ramp`` indexes ``RAMPS``), the three
+    terms summed in order."""
+    height, width = d.shape
+    two_r = 2.0 * radius
+    for i in range(height):
+        for j in range(width):
+            dij = float(d[i, j])
+            if dij != dij:
+                out[i, j] = np.nan
+                continue
+            total = 0.0
+            for k in range(3):
+                zk = z[i, j, k]
+                if ramp == 0:  # continuous
+                    f = _clip((dij + radius - zk) / two_r, 0.0, 1.0)
+                elif ramp == 1:  # slide
+                    z_a = dij - radius
+                    f = 1.0 if zk < z_a else ((zk - z_a) / two_r if zk <= dij + radius else 0.0)
+                else:  # sphere
+                    t = _clip((zk - dij) / radius, -1.0, 1.0)
+                    f = (1.0 - t) ** 2 * (2.0 + t) / 4.0
+                total += float(w[i, j, k]) * f
+            out[i, j] = _clip(coverage[i, j] * total, 0.0, 1.0)
+
+
 def mbvo_terms(
     view_depth: ArrayLike,
     radius: float,
@@ -263,12 +359,13 @@ def mbvo_terms(
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
     storage: str = "float",
+    sums: str = SUMS,
 ) -> dict[str, np.ndarray]:
     """The intermediate buffers of ``mbvo``: moments, coverage and the three-point fit.
 
     Parameters
     ----------
-    view_depth, radius, fov_y, warp, footprint, level_bias, dtype, storage
+    view_depth, radius, fov_y, warp, footprint, level_bias, dtype, storage, sums
         As for ``mbvo``.
     pin : {"pixel", "mean"}
         The canonical representation's pinned support: the pixel's depth or the
@@ -297,12 +394,11 @@ def mbvo_terms(
     validation.choice(pin, "pin", PINS)
     dt = validation.float_type(dtype)
     d = check_view_depth(view_depth)
-    b, coverage, wp, size = footprint_moments(
-        d, radius, fov_y, warp=warp, footprint=footprint, level_bias=level_bias, dtype=dt,
-        storage=storage,
-    )  # fmt: skip
-    if pin == "pixel":
-        u_pin = np.where(np.isnan(d), np.nan, wp.to_u(np.where(np.isnan(d), 1.0, d)))
+    validation.choice(storage, "storage", STORAGES)
+    b, coverage, wp, size, u = _moments(d, radius, fov_y, warp, footprint, level_bias, dt,
+                                        storage, sums)  # fmt: skip
+    if pin == "pixel":  # the pixel's own u (rounded to dt as the canonical kernel takes it)
+        u_pin = np.where(np.isnan(d), np.nan, u)
     else:
         u_pin = b[..., 0]
     if alpha is None:
@@ -327,6 +423,7 @@ def mbvo(
     level_bias: float = LEVEL_BIAS,
     dtype=np.float64,
     storage: str = "float",
+    sums: str = SUMS,
 ) -> np.ndarray:
     """Moment-based volumetric obscurance: ``O = coverage * sum_i w_i f(z_i)``.
 
@@ -354,6 +451,8 @@ def mbvo(
     storage : {"float", "msm16"}
         Moments kept in ``dtype`` or rounded to 16 bits per texel first
         (``footprint_moments``).
+    sums : {"fixed", "double-double"}
+        How the ``"sat"`` footprint's tables sum (``footprint_moments``).
 
     Returns
     -------
@@ -381,9 +480,8 @@ def mbvo(
     d = check_view_depth(view_depth)
     t = mbvo_terms(
         d, r, fov_y, pin=pin, warp=warp, alpha=alpha, footprint=footprint,
-        level_bias=level_bias, dtype=dtype, storage=storage,
+        level_bias=level_bias, dtype=dtype, storage=storage, sums=sums,
     )  # fmt: skip
-    f = occupancy(t["z"], d[..., None], r, ramp)
-    with np.errstate(invalid="ignore"):
-        o = np.clip(t["coverage"] * (t["w"].astype(np.float64) * f).sum(axis=-1), 0.0, 1.0)
-    return np.where(np.isnan(d), np.nan, o).astype(np.float32)
+    o = np.empty(d.shape, np.float32)
+    _expectation(t["z"], t["w"], d, t["coverage"], r, RAMPS.index(ramp), o)
+    return o
