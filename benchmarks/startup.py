@@ -17,11 +17,23 @@ default render, by kernel and signature, its own seconds (the time of the kernel
 compiles on the way, e.g. a ``@njit`` helper it calls, is given to them), from Numba's
 ``numba:compile`` events.
 
+``--breakdown`` adds where a cached render's time and memory go, in a fresh process on the
+warm cache: wall and CPU seconds and resident memory (now and peak, from ``/proc``) at the
+end of each phase (Python and Numba start, ``import softrice``, building the scene, each
+render stage, writing the PNGs, process exit), and the load of every cached Numba kernel
+(``numba.core.caching.Cache.load_overload``, timed), the slowest first.
+
+``--png`` compares PNG encoders on a default frame's views (the uint8 arrays
+``views.write_views`` writes): ``images.write_png``'s own encoder at zlib levels 1, 3 and 6
+and Pillow's (adaptive filter per row) at level 3, CPU seconds on one thread and megabytes,
+and checks that Pillow decodes the own files to the same pixels.
+
 Usage::
 
     python benchmarks/startup.py                 # everything (about a minute on 2 cores)
     python benchmarks/startup.py --profile       # and the compile profile
     python benchmarks/startup.py --no-cold       # skip the cold start (the slow part)
+    python benchmarks/startup.py --only-extras --breakdown --png  # where a cached start goes
 
 Timings are wall-clock and never part of the tests. Results: benchmarks/RESULTS.md.
 """
@@ -112,6 +124,123 @@ def measure_frames(reps: int) -> str:
     return bench.table(bench.measure(scene, settings, reps), markdown=False)
 
 
+# --- where a cached start goes ------------------------------------------------------------
+
+
+def breakdown_child(out: str) -> None:
+    """A cached ``softrice render`` in phases, in this fresh process; prints JSON."""
+    marks = []  # (phase, epoch seconds, cpu, rss MB, peak MB)
+
+    def mark(phase: str) -> None:
+        with open("/proc/self/status") as f:  # VmRSS and its high-water mark VmHWM, in kB
+            kb = {k: int(v.split()[0]) for k, v in (line.split(":", 1) for line in f)
+                  if k in ("VmRSS", "VmHWM")}  # fmt: skip
+        marks.append((phase, time.time(), time.process_time(), kb["VmRSS"] / 1024,
+                      kb["VmHWM"] / 1024))  # fmt: skip
+
+    mark("python start")
+    import numba.core.caching as caching
+
+    loads = []  # (kernel, wall s, cpu s)
+    load = caching.Cache.load_overload
+
+    def timed_load(self, sig, target_context):
+        t, c = time.perf_counter(), time.process_time()
+        result = load(self, sig, target_context)
+        name = str(self._name).split()[1] if " " in str(self._name) else str(self._name)
+        loads.append((name, time.perf_counter() - t, time.process_time() - c))
+        return result
+
+    caching.Cache.load_overload = timed_load
+    mark("import numba")
+    import softrice as sr
+
+    mark("import softrice")
+    from softrice.tools import cli
+
+    args = cli.parse(["render", "--out", out])
+    scene = cli._load(args.scene, args.seed)
+    mark("build the scene")
+    stage = ["merge the meshes"]
+
+    def progress(message: str) -> None:
+        mark(stage[0])
+        stage[0] = "stage " + message.split(":")[0]
+
+    frame = sr.render(scene, args.width, args.height, progress=progress, **cli.render_kwargs(args))
+    mark(stage[0])
+    sr.images.release_free_memory()
+    cli.save(frame, out)
+    mark("write the PNGs")
+    print(json.dumps({"marks": marks, "loads": loads}))
+
+
+def breakdown() -> str:
+    with tempfile.TemporaryDirectory() as out:
+        argv = [sys.executable, __file__, "--breakdown-child", out]
+        t0 = time.time()
+        child = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
+        text = child.communicate()[0]
+        t1 = time.time()
+    data = json.loads(text.strip().splitlines()[-1])
+    first = data["marks"][0]
+    rows, prev = [["start Python (to the first line of the child)", f"{first[1] - t0:.3f}",
+                   f"{first[2]:.3f}", f"{first[3]:.0f}", f"{first[4]:.0f}"]], first  # fmt: skip
+    for phase, t, cpu, rss, peak in data["marks"][1:]:
+        rows.append([phase, f"{t - prev[1]:.3f}", f"{cpu - prev[2]:.3f}", f"{rss:.0f}",
+                     f"{peak:.0f}"])  # fmt: skip
+        prev = (phase, t, cpu)
+    rows.append(["exit (last line to the parent's wait)", f"{t1 - prev[1]:.3f}", "", "", ""])
+    wall = t1 - t0
+    loads = data["loads"]
+    kernels = sorted(loads, key=lambda r: -r[1])
+    load_rows = [[k, f"{1000 * w:.1f}", f"{1000 * c:.1f}"] for k, w, c in kernels[:8]]
+    return (
+        f"cached render in phases ({wall:.2f} s wall in all, child process):\n"
+        + format_table(["phase", "wall s", "CPU s", "RSS MB", "peak MB"], rows, False)
+        + f"\n\n{len(loads)} cached kernels loaded: {sum(w for _, w, _ in loads):.3f} s wall, "
+        f"{sum(c for *_, c in loads):.3f} s CPU in all; the slowest:\n"
+        + format_table(["kernel", "load ms", "CPU ms"], load_rows, False)
+    )
+
+
+def png_encoders() -> str:
+    """Own encoder at levels 1, 3, 6 and Pillow's at level 3 on a default frame's views."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    import softrice as sr
+    from softrice import images, views
+
+    frame = sr.render(sr.builtin_scene("sushi-bar"), 1280, 720, **sr.pipeline.PRESETS["balanced"])
+    arrays = [views._keyed(build(), encode=images._encode_float)
+              for build in views._view_builders(frame).values()]  # fmt: skip
+    rows, level = [], images.PNG_COMPRESS_LEVEL
+    for k in (1, 3, 6):
+        images.PNG_COMPRESS_LEVEL = k
+        c = time.process_time()
+        files = [images._png_bytes(a) for a in arrays]
+        seconds = time.process_time() - c
+        same = all(np.array_equal(np.asarray(Image.open(io.BytesIO(f))), a)
+                   for f, a in zip(files, arrays, strict=True))  # fmt: skip
+        rows.append([f"own, Up filter, zlib {k}", f"{seconds:.3f}",
+                     f"{sum(map(len, files)) / 1e6:.2f}", "yes" if same else "NO"])  # fmt: skip
+    images.PNG_COMPRESS_LEVEL = level
+    c, size = time.process_time(), 0
+    for a in arrays:
+        buffer = io.BytesIO()
+        Image.fromarray(a).save(buffer, format="PNG", compress_level=3)
+        size += buffer.tell()
+    rows.append(["Pillow, adaptive filter, zlib 3", f"{time.process_time() - c:.3f}",
+                 f"{size / 1e6:.2f}", "(reference)"])  # fmt: skip
+    pixels = sum(a.shape[0] * a.shape[1] for a in arrays) / 1e6
+    return f"PNG encoders on the {len(arrays)} views of a default frame ({pixels:.1f} Mpx):\n" + (
+        format_table(["encoder", "CPU s", "MB", "same pixels"], rows, False)
+    )
+
+
 # --- the compile profile -------------------------------------------------------------------
 
 
@@ -184,24 +313,44 @@ def compile_profile(markdown: bool = False) -> str:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--no-cold", action="store_true", help="skip the cold start")
-    p.add_argument("--profile", action="store_true", help="add the compile profile")
-    p.add_argument("--reps", type=int, default=3, help="cached runs and frames (3)")
-    p.add_argument("--markdown", action="store_true", help="the compile profile in Markdown")
-    p.add_argument("--profile-child", action="store_true", help=argparse.SUPPRESS)
-    args = p.parse_args(argv)
-    if args.profile_child:
-        profile_child()
-        return 0
-    print(f"cpu: {cpu_model()}, {os.cpu_count()} CPUs, load average: {load_average()}")
+def commands_and_frames(args: argparse.Namespace) -> None:
     with tempfile.TemporaryDirectory() as out:
         rows = measure_commands(Path(out), not args.no_cold, args.reps)
     print(format_table(["command", "median s", "min-max s", "CPU s", "peak RSS MB"], rows, False))
     print("\nREADME's start-up lines, from these figures:\n" + readme_lines(rows))
     print(f"\nframe seconds per stage (median of {args.reps}), sushi bar, in a warm process:")
     print(measure_frames(args.reps))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--no-cold", action="store_true", help="skip the cold start")
+    p.add_argument("--profile", action="store_true", help="add the compile profile")
+    p.add_argument("--reps", type=int, default=3, help="cached runs and frames (3)")
+    p.add_argument("--markdown", action="store_true", help="the compile profile in Markdown")
+    p.add_argument(
+        "--only-extras",
+        action="store_true",
+        help="only the tables of --breakdown, --png and --profile",
+    )
+    p.add_argument("--breakdown", action="store_true", help="add a cached render's phases")
+    p.add_argument("--png", action="store_true", help="add the PNG encoders' comparison")
+    p.add_argument("--profile-child", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--breakdown-child", metavar="OUT", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.profile_child:
+        profile_child()
+        return 0
+    if args.breakdown_child:
+        breakdown_child(args.breakdown_child)
+        return 0
+    print(f"cpu: {cpu_model()}, {os.cpu_count()} CPUs, load average: {load_average()}")
+    if not args.only_extras:
+        commands_and_frames(args)
+    if args.breakdown:
+        print("\n" + breakdown())
+    if args.png:
+        print("\n" + png_encoders())
     if args.profile:
         print("\n" + compile_profile(args.markdown))
     print(f"\nload average at the end: {load_average()}")

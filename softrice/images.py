@@ -24,10 +24,11 @@ Conventions
 * ``write_png`` never leaves a half-written file: it writes a temporary file in the target
   folder and renames it over the target (``os.replace``), removing the temporary on any error.
 
-Libraries do the work where they serve: imageio writes the PNGs (8-bit and 16-bit grey),
-matplotlib supplies the colour maps (:data:`COLORMAPS`) and the font (DejaVu Sans), Pillow
-draws the text. One piece is written by hand: :func:`write_png`'s encoder for 16-bit RGB and
-RGBA, which Pillow (imageio's PNG plugin) cannot write (``benchmarks/views.py``).
+Libraries do the work where they serve: matplotlib supplies the colour maps
+(:data:`COLORMAPS`) and the font (DejaVu Sans), Pillow draws the text, zlib compresses. One
+piece is written by hand: :func:`write_png`'s PNG encoder (one filter for every row, one
+zlib stream), which writes 16-bit RGB and RGBA that Pillow cannot (``benchmarks/views.py``)
+and a frame's views in ~40 % of Pillow's CPU time (``python benchmarks/startup.py --png``).
 """
 
 from __future__ import annotations
@@ -122,8 +123,9 @@ def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
 # PNG output
 
 
+#: zlib level of every PNG: 3 is ~2x faster than zlib's default 6 for ~20 % larger files
+#: (``python benchmarks/views.py --png``); the bytes are the same for the same image.
 PNG_COMPRESS_LEVEL = 3
-
 
 #: Elements :func:`_encode_float` converts at a time (its float64 scratch: 8 MB).
 _ENCODE_BLOCK = 1 << 20
@@ -133,46 +135,61 @@ def _encode_float(a: np.ndarray) -> np.ndarray:
     """[0, 1] floats -> uint8, round half up: floor(clip(x, 0, 1) * 255 + 0.5); NaN -> 0.
 
     In float64, a block of rows at a time, so a large image needs no float64 copy of itself.
+    ``x * 255 + 0.5`` clamped to [0.5, 255.5] is the same number as ``clip(x, 0, 1) * 255 +
+    0.5``, and the cast to uint8 truncates, which is the floor of a positive number.
     """
     out = np.empty(a.shape, np.uint8)
     rows = max(1, _ENCODE_BLOCK // max(1, a[0].size))
+    x = np.empty((min(rows, a.shape[0]), *a.shape[1:]), np.float64)
     for r in range(0, a.shape[0], rows):
-        x = np.fmax(a[r : r + rows].astype(np.float64), 0.0)  # fmax turns NaN into 0
-        np.minimum(x, 1.0, out=x)
-        x *= 255.0
-        x += 0.5
-        out[r : r + rows] = np.floor(x, out=x)
+        y = x[: min(rows, a.shape[0] - r)]
+        np.multiply(a[r : r + rows], 255.0, out=y, dtype=np.float64)  # exact for float32 input
+        y += 0.5
+        np.fmax(y, 0.5, out=y)  # fmax turns NaN into 0.5, which encodes as 0
+        np.fmin(y, 255.5, out=y)
+        out[r : r + rows] = y
     return out
 
 
 def _png_chunk(kind: bytes, data: bytes) -> bytes:
-    crc = zlib.crc32(kind + data) & 0xFFFFFFFF
+    crc = zlib.crc32(data, zlib.crc32(kind)) & 0xFFFFFFFF
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
 
 
-def _png16_bytes(data: np.ndarray) -> bytes:
-    """A 16-bit RGB or RGBA PNG: Pillow, hence imageio, raises TypeError on these arrays.
+#: PNG colour type by channel count: grey, RGB, RGBA (PNG spec, ISO/IEC 15948, 11.2.2).
+_PNG_COLOUR_TYPE = {1: 0, 3: 2, 4: 6}
+
+
+def _png_bytes(data: np.ndarray) -> bytes:
+    """An 8- or 16-bit grey, RGB or RGBA PNG of a uint8 or uint16 array.
 
     The smallest valid file (PNG spec, ISO/IEC 15948): signature, IHDR, one zlib IDAT, IEND,
     every chunk with its CRC-32. Each row is stored with filter 2 ("Up": every byte minus the
-    byte above it, modulo 256), which makes smooth images compress far better than raw rows.
+    byte above it, modulo 256), which makes smooth images compress far better than raw rows
+    and costs one subtraction per byte (Pillow tries all five filters on every row: ~2.5x the
+    time for ~5 % smaller files of a frame's views, ``python benchmarks/views.py --png``).
+    zlib releases the GIL, so PNGs written from several threads are compressed in parallel.
     """
-    h, w, c = data.shape
-    raw = data.astype(">u2").view(np.uint8).reshape(h, w * c * 2)
-    rows = np.full((h, 1 + w * c * 2), 2, dtype=np.uint8)  # filter byte 2 (Up) per row
-    rows[:, 1:] = np.diff(raw, axis=0, prepend=np.zeros((1, raw.shape[1]), np.uint8))
-    header = struct.pack(">IIBBBBB", w, h, 16, 2 if c == 3 else 6, 0, 0, 0)
+    h, w = data.shape[:2]
+    c = 1 if data.ndim == 2 else data.shape[2]
+    bits = 8 * data.dtype.itemsize
+    raw = (data.astype(">u2") if bits == 16 else data).view(np.uint8).reshape(h, w * c * bits // 8)
+    rows = np.empty((h, 1 + raw.shape[1]), np.uint8)
+    rows[:, 0] = 2  # filter byte 2 (Up) per row; the row above the first is zero
+    rows[0, 1:] = raw[0]
+    np.subtract(raw[1:], raw[:-1], out=rows[1:, 1:])  # uint8: modulo 256
+    header = struct.pack(">IIBBBBB", w, h, bits, _PNG_COLOUR_TYPE[c], 0, 0, 0)
     return (
         b"\x89PNG\r\n\x1a\n"
         + _png_chunk(b"IHDR", header)
-        + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), PNG_COMPRESS_LEVEL))
+        + _png_chunk(b"IDAT", zlib.compress(rows, PNG_COMPRESS_LEVEL))
         + _png_chunk(b"IEND", b"")
     )
 
 
-def _write_png16(path: str, data: np.ndarray) -> None:
+def _write_png_file(path: str, data: np.ndarray) -> None:
     with open(path, "wb") as f:
-        f.write(_png16_bytes(data))
+        f.write(_png_bytes(data))
 
 
 def release_free_memory() -> bool:
@@ -260,9 +277,9 @@ def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = F
         ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA, H and W >= 1. Float arrays
         hold display values in [0, 1]; they are clipped (NaN -> 0, +inf -> 1) and encoded to
         8 bit with round half up, ``floor(x * 255 + 0.5)``. uint8 and uint16 arrays are
-        written as they are (8- or 16-bit PNG): through imageio, except 16-bit RGB/RGBA, which
-        Pillow cannot write and a small encoder here does (filter 0, one IDAT chunk). 16-bit
-        grey reads back exactly with imageio; Pillow reads 16-bit colour back as 8 bit.
+        written as they are (8- or 16-bit PNG) by the encoder here (filter "Up", one IDAT
+        chunk). 16-bit grey reads back exactly with imageio; Pillow reads 16-bit colour back
+        as 8 bit.
     mkdir : bool
         Create the folder (and its parents) if it does not exist.
 
@@ -313,17 +330,7 @@ def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = F
             "create it or pass mkdir=True"
         )
 
-    def encode(tmp: Path) -> None:
-        if data.dtype == np.uint16 and data.ndim == 3:
-            _write_png16(str(tmp), data)
-        else:
-            # zlib level 3: ~2x faster than the default for ~12 % larger files (measured on
-            # the sushi bar's views); the bytes are still the same for the same image
-            import imageio.v3 as iio  # imported when first used: `import softrice` stays quick
-
-            iio.imwrite(str(tmp), data, extension=".png", compress_level=PNG_COMPRESS_LEVEL)
-
-    atomic_write(target, encode)
+    atomic_write(target, lambda tmp: _write_png_file(str(tmp), data))
     return target
 
 

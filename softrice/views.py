@@ -497,7 +497,36 @@ def _sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
         card = np.zeros((tile_h, tile_w, 3), np.float32)
         card[: t.shape[0], : t.shape[1]] = t
         cards.append(card)
-    return images.contact_sheet(cards, None, columns=min(columns, len(cards)), pad=6)
+    return images.contact_sheet(cards, None, columns=min(columns, len(cards)), pad=SHEET_PAD)
+
+
+#: Pixels between the contact sheet's tiles, and the grey around them.
+SHEET_PAD, SHEET_BACKGROUND = 6, (0.25, 0.25, 0.25)
+
+
+def _encoded_sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
+    """:func:`_sheet` of the tiles encoded to uint8 (``images._encode_float``), built in
+    uint8: the same pixels as ``_encode_float(_sheet(float tiles))`` (the sheet only copies
+    pixels, and the encoding is per pixel) in a quarter of the memory."""
+    tile_h = max(t.shape[0] for t in tiles)
+    tile_w = max(t.shape[1] for t in tiles)
+    columns = min(columns, len(tiles))
+    rows = math.ceil(len(tiles) / columns)
+    pad = SHEET_PAD
+    sheet = np.empty((rows * tile_h + (rows + 1) * pad, columns * tile_w + (columns + 1) * pad, 3),
+                     np.uint8)  # fmt: skip
+    sheet[:] = images._encode_float(np.array(SHEET_BACKGROUND, np.float32))
+    for k, t in enumerate(tiles):
+        r, c = divmod(k, columns)
+        y, x = pad + r * (tile_h + pad), pad + c * (tile_w + pad)
+        sheet[y : y + tile_h, x : x + tile_w] = 0  # a tile's padding is black
+        sheet[y : y + t.shape[0], x : x + t.shape[1]] = t
+    return sheet
+
+
+def _large(name: str) -> bool:
+    """The views bigger than the camera image: the shadow maps (up to 2048^2 and more)."""
+    return name.startswith("shadow_map")
 
 
 def write_views(frame: Frame, out: Path) -> list[Path]:
@@ -528,16 +557,24 @@ def write_views(frame: Frame, out: Path) -> list[Path]:
     tile = tile_size(*frame.gbuffer.shape[::-1])
 
     def write(name: str) -> tuple[Path, np.ndarray]:
-        view = builders[name]()  # built here and dropped after: two views in memory at most
+        view = builders[name]()  # built here and dropped after: few views in memory at once
         png = _keyed(view, encode=images._encode_float)  # uint8: no float copy of it all
-        return images.write_png(out / f"{name}.png", png), _card(name, view, tile)
+        path = images.write_png(out / f"{name}.png", png)
+        del png
+        return path, images._encode_float(_card(name, view, tile))
+
+    def write_each(names: list[str]) -> list[tuple[Path, np.ndarray]]:
+        return [write(name) for name in names]
 
     # Drawing keys, scaling tiles and zlib release the GIL for most of their time: one thread
-    # per core builds, draws and writes the views, the largest (the shadow maps) first.
-    order = sorted(builders, key=lambda name: not name.startswith("shadow_map"))
+    # per core builds, draws and writes the views. The large ones (the shadow maps) go one
+    # after the other in the first task, so that at most one of them is in memory.
+    large = [name for name in builders if _large(name)]
+    tasks = [large] * bool(large) + [[name] for name in builders if not _large(name)]
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        done = dict(zip(order, pool.map(write, order), strict=True))
+        results = [r for done in pool.map(write_each, tasks) for r in done]
+    done = dict(zip([n for task in tasks for n in task], results, strict=True))
     images.release_free_memory()  # the views the workers freed, before the contact sheet's memory
     paths = [done[n][0] for n in builders]
-    tiles = [done.pop(n)[1] for n in builders]
-    return [*paths, images.write_png(out / "contact_sheet.png", _sheet(tiles))]
+    sheet = _encoded_sheet([done.pop(n)[1] for n in builders])
+    return [*paths, images.write_png(out / "contact_sheet.png", sheet)]

@@ -40,8 +40,8 @@ def test_png_round_trip_uint16_grey_exact(tmp_path):
     np.testing.assert_array_equal(b, a)
 
 
-def _decode_png16(raw: bytes) -> np.ndarray:
-    """Minimal decoder for the 16-bit colour PNGs write_png produces (filters None and Up)."""
+def _decode_png(raw: bytes) -> np.ndarray:
+    """Minimal decoder for the PNGs write_png produces (8 or 16 bit, filters None and Up)."""
     assert raw[:8] == b"\x89PNG\r\n\x1a\n"
     pos, idat, header = 8, b"", None
     while pos < len(raw):
@@ -55,17 +55,19 @@ def _decode_png16(raw: bytes) -> np.ndarray:
             idat += data
         pos += 12 + n
     w, h, depth, colour_type = header[:4]
-    assert depth == 16
-    c = {2: 3, 6: 4}[colour_type]
-    rows = np.frombuffer(zlib.decompress(idat), dtype=np.uint8).reshape(h, 1 + w * c * 2)
+    assert depth in (8, 16)
+    c, size = {0: 1, 2: 3, 6: 4}[colour_type], depth // 8
+    rows = np.frombuffer(zlib.decompress(idat), dtype=np.uint8).reshape(h, 1 + w * c * size)
     assert set(rows[:, 0].tolist()) <= {0, 2}
-    out = np.zeros((h, w * c * 2), np.uint8)
-    above = np.zeros(w * c * 2, np.int64)
+    out = np.zeros((h, w * c * size), np.uint8)
+    above = np.zeros(w * c * size, np.int64)
     for y in range(h):  # PNG spec 9.2: Up(x) + Prior(x) mod 256 restores the byte
         row = rows[y, 1:].astype(np.int64)
         out[y] = (row + above) % 256 if rows[y, 0] == 2 else row
         above = out[y].astype(np.int64)
-    return out.view(">u2").reshape(h, w, c).astype(np.uint16)
+    if depth == 8:
+        return out.reshape((h, w, c) if c > 1 else (h, w))
+    return out.view(">u2").reshape((h, w, c) if c > 1 else (h, w)).astype(np.uint16)
 
 
 @pytest.mark.parametrize("block", [1, 7, 1 << 20])
@@ -94,9 +96,34 @@ def test_png_uint16_colour_written_as_is(tmp_path, channels, shape):
     a[0, 0] = 65535
     a[-1, -1] = 0  # wrap-around of the Up filter in both directions
     path = im.write_png(tmp_path / "c16.png", a)
-    np.testing.assert_array_equal(_decode_png16(path.read_bytes()), a)
+    np.testing.assert_array_equal(_decode_png(path.read_bytes()), a)
     # Pillow recognises it as a valid PNG of the right size (it reads it back as 8 bit).
     assert iio.imread(path).shape == a.shape
+
+
+@pytest.mark.parametrize(("shape", "dtype"), [((5, 7), np.uint8), ((9, 4, 3), np.uint8),
+                                           ((3, 11, 4), np.uint8), ((1, 1, 3), np.uint8),
+                                           ((6, 13), np.uint16)])  # fmt: skip
+def test_png_decodes_to_the_same_pixels_independently(tmp_path, shape, dtype):
+    # the own encoder's files read back the same by a decoder written from the PNG spec and
+    # by Pillow (imageio): random bytes, so every Up difference wraps around somewhere
+    a = _rng(4).integers(0, np.iinfo(dtype).max + 1, size=shape, dtype=dtype)
+    a.flat[0], a.flat[-1] = np.iinfo(dtype).max, 0
+    path = im.write_png(tmp_path / "p.png", a)
+    np.testing.assert_array_equal(_decode_png(path.read_bytes()), a)
+    if dtype == np.uint8 or a.ndim == 2:
+        np.testing.assert_array_equal(iio.imread(path), a)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_encode_float_at_the_halves_is_the_float64_rule(dtype):
+    # the float32 neighbours of every (n + 0.5) / 255 are where a float32 product x * 255
+    # would round across the half: the encoding must follow the exact (float64) value
+    halves = ((np.arange(256) + 0.5) / 255).astype(dtype)
+    x = np.concatenate([np.nextafter(halves, dtype(-1)), halves, np.nextafter(halves, dtype(2)),
+                        _rng(6).random(1000).astype(dtype)]).reshape(13, -1)  # fmt: skip
+    want = np.floor(np.clip(x.astype(np.float64), 0, 1) * 255 + 0.5).astype(np.uint8)
+    np.testing.assert_array_equal(im._encode_float(x), want)
 
 
 def test_png_float_encoding_round_half_up(tmp_path):
@@ -131,7 +158,7 @@ def test_png_permissions_like_a_normal_file(tmp_path):
     assert (path.stat().st_mode & 0o777) == (ref.stat().st_mode & 0o777)
 
 
-def _partial_imwrite(uri, image, **kwargs):
+def _partial_write(uri, image):
     with open(uri, "wb") as f:
         f.write(b"\x89PNG\r\n\x1a\npartial")
     raise OSError("disk full (simulated)")
@@ -142,7 +169,7 @@ def test_png_failure_mid_write_leaves_nothing(tmp_path, monkeypatch, existing):
     path = tmp_path / "out.png"
     if existing:
         path.write_bytes(b"old contents")
-    monkeypatch.setattr(iio, "imwrite", _partial_imwrite)
+    monkeypatch.setattr(im, "_write_png_file", _partial_write)
     with pytest.raises(OSError, match="disk full"):
         im.write_png(path, np.zeros((3, 3, 3), np.float32))
     if existing:
@@ -152,11 +179,11 @@ def test_png_failure_mid_write_leaves_nothing(tmp_path, monkeypatch, existing):
         assert os.listdir(tmp_path) == []
 
 
-def test_png_interrupt_in_16_bit_writer_leaves_nothing(tmp_path, monkeypatch):
+def test_png_interrupt_in_the_encoder_leaves_nothing(tmp_path, monkeypatch):
     def boom(data):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(im, "_png16_bytes", boom)
+    monkeypatch.setattr(im, "_png_bytes", boom)
     with pytest.raises(KeyboardInterrupt):
         im.write_png(tmp_path / "a.png", np.zeros((2, 2, 3), np.uint16))
     assert os.listdir(tmp_path) == []

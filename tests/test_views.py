@@ -216,3 +216,11 @@ def test_saved_contact_sheet_of_a_small_render_is_sized_by_the_camera(tmp_path):
     rows = -(-n // 4)
     assert sheet.shape[1] == 4 * 320 + 5 * 6  # four camera-sized tiles and the padding
     assert sheet.shape[0] < rows * 2 * 180  # no tile taller than twice the camera image
+
+
+def test_saved_contact_sheet_is_the_float_sheet_encoded(frame, written):
+    # write_views lays the sheet out in uint8 from encoded tiles: the same pixels as the
+    # public float sheet through the 8-bit rule (odd camera size, shadow maps scaled down)
+    described = views.frame_views(frame)
+    want = _code(views.contact_sheet(described, views.tile_size(97, 61)))
+    np.testing.assert_array_equal(iio.imread(written / "contact_sheet.png"), want)
