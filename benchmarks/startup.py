@@ -23,6 +23,10 @@ end of each phase (Python and Numba start, ``import softrice``, building the sce
 render stage, writing the PNGs, process exit), and the load of every cached Numba kernel
 (``numba.core.caching.Cache.load_overload``, timed), the slowest first.
 
+``--exit`` times a cached render's exit (its last line to the parent's ``wait``): as the
+program (``python -m softrice.tools.cli``, which skips the final garbage collection with
+``gc.freeze``) and as a call ``cli.main([...])``, which does not, alternately.
+
 ``--png`` compares PNG encoders on a default frame's views (the uint8 arrays
 ``views.write_views`` writes): ``images.write_png``'s own encoder at zlib levels 1, 3 and 6
 and Pillow's (adaptive filter per row) at level 3, CPU seconds on one thread and megabytes,
@@ -127,7 +131,7 @@ def measure_frames(reps: int) -> str:
 # --- where a cached start goes ------------------------------------------------------------
 
 
-def breakdown_child(out: str) -> None:
+def breakdown_child(out: str, options: list[str]) -> None:
     """A cached ``softrice render`` in phases, in this fresh process; prints JSON."""
     marks = []  # (phase, epoch seconds, cpu, rss MB, peak MB)
 
@@ -158,7 +162,7 @@ def breakdown_child(out: str) -> None:
     mark("import softrice")
     from softrice.tools import cli
 
-    args = cli.parse(["render", "--out", out])
+    args = cli.parse(["render", "--out", out, *options])
     scene = cli._load(args.scene, args.seed)
     mark("build the scene")
     stage = ["merge the meshes"]
@@ -175,9 +179,9 @@ def breakdown_child(out: str) -> None:
     print(json.dumps({"marks": marks, "loads": loads}))
 
 
-def breakdown() -> str:
+def breakdown(options: list[str]) -> str:
     with tempfile.TemporaryDirectory() as out:
-        argv = [sys.executable, __file__, "--breakdown-child", out]
+        argv = [sys.executable, __file__, "--breakdown-child", out, *options]
         t0 = time.time()
         child = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
         text = child.communicate()[0]
@@ -196,11 +200,38 @@ def breakdown() -> str:
     kernels = sorted(loads, key=lambda r: -r[1])
     load_rows = [[k, f"{1000 * w:.1f}", f"{1000 * c:.1f}"] for k, w, c in kernels[:8]]
     return (
-        f"cached render in phases ({wall:.2f} s wall in all, child process):\n"
+        f"cached `softrice render {' '.join(options)}` in phases ({wall:.2f} s wall in all, "
+        "child process):\n"
         + format_table(["phase", "wall s", "CPU s", "RSS MB", "peak MB"], rows, False)
         + f"\n\n{len(loads)} cached kernels loaded: {sum(w for _, w, _ in loads):.3f} s wall, "
         f"{sum(c for *_, c in loads):.3f} s CPU in all; the slowest:\n"
         + format_table(["kernel", "load ms", "CPU ms"], load_rows, False)
+    )
+
+
+def exit_seconds(reps: int) -> str:
+    """A cached render's exit, with and without the final collection, median of ``reps``."""
+    tail = "sys.stderr.write(repr(time.time()))\n"
+    codes = {
+        "as the program (gc.freeze)": "import runpy, sys, time\nsys.argv[0] = 'softrice'\n"
+        "try:\n    runpy.run_module('softrice.tools.cli', run_name='__main__')\n"
+        "except SystemExit:\n    pass\n" + tail,
+        "as a call cli.main([...])": "import sys, time\nfrom softrice.tools import cli\n"
+        "cli.main(sys.argv[1:])\n" + tail,
+    }
+    seconds: dict[str, list[float]] = {name: [] for name in codes}
+    with tempfile.TemporaryDirectory() as out:
+        for _ in range(reps):
+            for name, code in codes.items():
+                argv = [sys.executable, "-c", code, "render", "--quiet", "--out", out]
+                child = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                         text=True)  # fmt: skip
+                err = child.communicate()[1]
+                seconds[name].append(time.time() - float(err.strip().splitlines()[-1]))
+    rows = [[name, f"{statistics.median(s):.3f}", f"{min(s):.3f}-{max(s):.3f}"]
+            for name, s in seconds.items()]  # fmt: skip
+    return f"exit of a cached render (median of {reps}, alternating):\n" + format_table(
+        ["softrice render", "exit s", "min-max s"], rows, False
     )
 
 
@@ -331,24 +362,30 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--only-extras",
         action="store_true",
-        help="only the tables of --breakdown, --png and --profile",
+        help="only the tables of --breakdown, --exit, --png and --profile",
     )
     p.add_argument("--breakdown", action="store_true", help="add a cached render's phases")
+    p.add_argument("--exit", action="store_true", help="add the exit's time")
     p.add_argument("--png", action="store_true", help="add the PNG encoders' comparison")
     p.add_argument("--profile-child", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--breakdown-child", metavar="OUT", help=argparse.SUPPRESS)
-    args = p.parse_args(argv)
+    args, rest = p.parse_known_args(argv)
+    if rest and not args.breakdown_child:
+        p.error(f"unrecognized arguments: {' '.join(rest)}")
     if args.profile_child:
         profile_child()
         return 0
     if args.breakdown_child:
-        breakdown_child(args.breakdown_child)
+        breakdown_child(args.breakdown_child, rest)
         return 0
     print(f"cpu: {cpu_model()}, {os.cpu_count()} CPUs, load average: {load_average()}")
     if not args.only_extras:
         commands_and_frames(args)
     if args.breakdown:
-        print("\n" + breakdown())
+        print("\n" + breakdown([]))
+        print("\n" + breakdown(["--width", "64", "--height", "36"]))
+    if args.exit:
+        print("\n" + exit_seconds(args.reps))
     if args.png:
         print("\n" + png_encoders())
     if args.profile:

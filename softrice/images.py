@@ -629,8 +629,16 @@ def ids_to_rgb(ids: ArrayLike, *, background: ArrayLike = BACKGROUND) -> np.ndar
     if not np.issubdtype(a.dtype, np.integer):
         raise ValueError(f"ids must be an integer array (-1 = empty), got dtype {a.dtype}")
     empty = a < 0
-    ids_unique, inverse = np.unique(np.where(empty, 0, a), return_inverse=True)
-    rgb = _id_colours(ids_unique.astype(np.uint64))[inverse.reshape(a.shape)]
+    ids = np.where(empty, 0, a)
+    top = int(ids.max()) if ids.size else 0
+    if top < 4 * ids.size + 1024:  # ids no larger than the buffer: a table by id, no sort
+        present = np.flatnonzero(np.bincount(ids.reshape(-1)))
+        table = np.zeros((top + 1, 3))
+        table[present] = _id_colours(present.astype(np.uint64))
+        rgb = table[ids]
+    else:
+        ids_unique, inverse = np.unique(ids, return_inverse=True)
+        rgb = _id_colours(ids_unique.astype(np.uint64))[inverse.reshape(a.shape)]
     return _paint(rgb, empty, background, "background")
 
 

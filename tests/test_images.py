@@ -579,3 +579,17 @@ def test_atomic_write_failure_keeps_the_old_file_and_leaves_no_temporary(tmp_pat
     im.atomic_write(target, lambda tmp: tmp.write_text("new"))
     assert target.read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
+
+
+def test_id_colours_depend_on_the_id_alone():
+    # a table by id (ids up to the buffer's size) and the sorted distinct ids (sparse large
+    # ids) must give each id the same colour: every id of a buffer against the id alone
+    a = _rng(7).integers(-1, 5000, size=(37, 41))
+    a[0, 0] = 3
+    rgb = im.ids_to_rgb(a)
+    for i in (0, 1, 1029, 4999, *np.unique(a)[::97].tolist()):
+        if i >= 0 and (a == i).any():
+            alone = im.ids_to_rgb(np.array([[i]]))[0, 0]  # i > 1028: the sorted path
+            assert (rgb[a == i] == alone).all(), i
+    assert (rgb[a < 0] == np.float32(im.BACKGROUND)).all()
+    assert (im.ids_to_rgb(np.array([[2**40, 3]]))[0, 1] == rgb[0, 0]).all()

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import gc
 import os
 import shutil
 import sys
@@ -682,8 +683,22 @@ def _lessons(number: str | None, lesson_args: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``softrice`` console script; returns the exit status."""
-    argv = sys.argv[1:] if argv is None else argv
+    """Entry point of the ``softrice`` console script; returns the exit status.
+
+    Called as the program (``argv`` None: the console script, ``python -m
+    softrice.tools.cli``) it ends with :func:`gc.freeze`: the process exits next, and the
+    interpreter's last garbage collections would walk every object Numba and llvmlite made
+    for nothing (~0.3-0.5 s of a cached render's exit: ``python benchmarks/startup.py
+    --only-extras --exit``). Objects are still freed and ``atexit`` handlers still run.
+    """
+    status = run(sys.argv[1:] if argv is None else argv)
+    if argv is None:
+        gc.freeze()
+    return status
+
+
+def run(argv: list[str]) -> int:
+    """The command line ``argv`` (without the program name); returns the exit status."""
     try:
         args = parse(argv)
         if args.command == "render":
