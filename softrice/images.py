@@ -127,8 +127,9 @@ def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
 #: (``python benchmarks/views.py --png``); the bytes are the same for the same image.
 PNG_COMPRESS_LEVEL = 3
 
-#: Elements :func:`_encode_float` converts at a time (its float64 scratch: 8 MB).
-_ENCODE_BLOCK = 1 << 20
+#: Elements :func:`_encode_float` and :func:`depth_to_grey` convert at a time: a float64
+#: scratch of 512 kB, which stays in the L2 cache of a core (faster than larger blocks).
+_ENCODE_BLOCK = 1 << 16
 
 
 def _encode_float(a: np.ndarray) -> np.ndarray:
