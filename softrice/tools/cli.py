@@ -245,7 +245,9 @@ def render_kwargs(args: argparse.Namespace) -> dict[str, object]:
     return kwargs
 
 
-def _build(defaults: dict[str, object], preset: str) -> tuple[argparse.ArgumentParser, object]:
+def _build(
+    defaults: dict[str, object], preset: str, tradeoff_options: bool = True
+) -> tuple[argparse.ArgumentParser, object]:
     parser = _Parser(
         prog="softrice",
         description="A software rasterizer and teaching kit for real-time shadows and obscurance.",
@@ -277,16 +279,18 @@ def _build(defaults: dict[str, object], preset: str) -> tuple[argparse.ArgumentP
     )
     lessons.add_argument("number", nargs="?", help="the lesson's number, e.g. 3 or 03")
     lessons.add_argument("lesson_args", nargs=argparse.REMAINDER, help="the lesson's options")
-    from softrice import tradeoff
-
-    tradeoff.add_arguments(sub.add_parser(
+    sweep = sub.add_parser(
         "tradeoff",
         help="measure every technique's time against its error; tables and plots",
         description="Sweep the parameters of every technique (shadows, obscurance, "
         "precision, the rasterizer), time each setting (warm-up, then repeated rounds) and "
         "measure its error against ground truth. Writes tradeoff.md, tradeoff.json and one "
         "error-against-time plot per family, with the Pareto front marked.",
-    ))  # fmt: skip
+    )  # fmt: skip
+    if tradeoff_options:  # the sweeps' modules are imported only for their own command
+        from softrice import tradeoff
+
+        tradeoff.add_arguments(sweep)
     return parser, render
 
 
@@ -303,7 +307,7 @@ def parse(argv: list[str]) -> argparse.Namespace:
         if known.preset in PRESETS:
             preset = known.preset  # a bad name is reported by the full parser below
     defaults = render_defaults(preset)
-    parser, render = _build(defaults, preset)
+    parser, render = _build(defaults, preset, tradeoff_options=argv[:1] == ["tradeoff"])
     args, extra = parser.parse_known_args(argv)
     if extra:  # named by the command they were given to, with that command's help
         (render if args.command == "render" else parser).error(
