@@ -21,7 +21,8 @@ compiles on the way, e.g. a ``@njit`` helper it calls, is given to them), from N
 warm cache: wall and CPU seconds and resident memory (now and peak, from ``/proc``) at the
 end of each phase (Python and Numba start, ``import softrice``, building the scene, each
 render stage, writing the PNGs, process exit), and the load of every cached Numba kernel
-(``numba.core.caching.Cache.load_overload``, timed), the slowest first.
+(``numba.core.caching.Cache.load_overload``, timed), the slowest first. The child calls the
+steps of ``cli.main`` itself, so its exit is without ``main``'s ``gc.freeze`` (``--exit``).
 
 ``--exit`` times a cached render's exit (its last line to the parent's ``wait``): as the
 program (``python -m softrice.tools.cli``, which skips the final garbage collection with
@@ -194,7 +195,7 @@ def breakdown(options: list[str]) -> str:
         rows.append([phase, f"{t - prev[1]:.3f}", f"{cpu - prev[2]:.3f}", f"{rss:.0f}",
                      f"{peak:.0f}"])  # fmt: skip
         prev = (phase, t, cpu)
-    rows.append(["exit (last line to the parent's wait)", f"{t1 - prev[1]:.3f}", "", "", ""])
+    rows.append(["exit, no gc.freeze (last line to wait)", f"{t1 - prev[1]:.3f}", "", "", ""])
     wall = t1 - t0
     loads = data["loads"]
     kernels = sorted(loads, key=lambda r: -r[1])
