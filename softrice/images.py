@@ -28,7 +28,8 @@ Libraries do the work where they serve: matplotlib supplies the colour maps
 (:data:`COLORMAPS`) and the font (DejaVu Sans), Pillow draws the text, zlib compresses. One
 piece is written by hand: :func:`write_png`'s PNG encoder (one filter for every row, one
 zlib stream), which writes 16-bit RGB and RGBA that Pillow cannot (``benchmarks/views.py``)
-and a frame's views in ~40 % of Pillow's CPU time (``python benchmarks/startup.py --png``).
+and a frame's views in ~40 % of Pillow's CPU time
+(``python benchmarks/startup.py --only-extras --png``).
 """
 
 from __future__ import annotations
@@ -123,8 +124,8 @@ def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
 # PNG output
 
 
-#: zlib level of every PNG: 3 is ~2x faster than zlib's default 6 for ~20 % larger files
-#: (``python benchmarks/views.py --png``); the bytes are the same for the same image.
+#: zlib level of every PNG: 3 is ~2x faster than zlib's default 6 for ~30 % larger files
+#: (``python benchmarks/startup.py --only-extras --png``); the same image gives the same bytes.
 PNG_COMPRESS_LEVEL = 3
 
 #: Elements :func:`_encode_float` and :func:`depth_to_grey` convert at a time: a float64
@@ -168,7 +169,8 @@ def _png_bytes(data: np.ndarray) -> bytes:
     every chunk with its CRC-32. Each row is stored with filter 2 ("Up": every byte minus the
     byte above it, modulo 256), which makes smooth images compress far better than raw rows
     and costs one subtraction per byte (Pillow tries all five filters on every row: ~2.5x the
-    time for ~5 % smaller files of a frame's views, ``python benchmarks/views.py --png``).
+    time for ~5 % smaller files of a frame's views, ``python benchmarks/startup.py --only-extras
+    --png``).
     zlib releases the GIL, so PNGs written from several threads are compressed in parallel.
     """
     h, w = data.shape[:2]
