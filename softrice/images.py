@@ -443,7 +443,7 @@ def _normalise(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
 def _paint(rgb: np.ndarray, empty: np.ndarray, background: ArrayLike, name: str) -> np.ndarray:
     rgb = np.asarray(rgb, dtype=np.float32)
     colour = _as_colour(background, name).astype(np.float32)
-    for c in range(3):  # a channel at a time: ~6x faster than broadcasting the mask
+    for c in range(3):  # a channel at a time: much faster than broadcasting the mask
         np.copyto(rgb[..., c], colour[c], where=empty)
     return rgb
 
@@ -520,7 +520,7 @@ def depth_to_grey(
             t = _normalise(np.where(ok, flat[b], lo).astype(np.float64), lo, hi)
         np.subtract(1.0, t, out=t)
         np.logical_not(ok, out=ok)
-        for c in range(3):  # a channel at a time: ~6x faster than broadcasting to (n, 3)
+        for c in range(3):  # a channel at a time: much faster than broadcasting to (n, 3)
             rgb[b, c] = t
             np.copyto(rgb[b, c], colour[c], where=ok)
     return rgb.reshape(a.shape + (3,))

@@ -692,7 +692,7 @@ def main(argv: list[str] | None = None) -> int:
     Called as the program (``argv`` None: the console script, ``python -m
     softrice.tools.cli``) it ends with :func:`gc.freeze`: the process exits next, and the
     interpreter's last garbage collections would walk every object Numba and llvmlite made
-    for nothing (~0.3-0.5 s of a cached render's exit: ``python benchmarks/startup.py
+    for nothing (~0.3-0.7 s of a cached render's exit: ``python benchmarks/startup.py
     --only-extras --exit``). Objects are still freed and ``atexit`` handlers still run.
     """
     status = run(sys.argv[1:] if argv is None else argv)
