@@ -1,0 +1,86 @@
+"""The rasterizer's exact output bits, pinned: depth, triangle ids and barycentrics.
+
+The other raster tests check the rules against references; these pin the bits themselves,
+so that a change to the kernels (fusing, splitting, serial or parallel loops, SIMD paths)
+that should not change the output provably does not. The hashes were recorded with
+softrice's rasterizer at commit f45ef90 (before its compile-time work). The inputs are
+dyadic numbers drawn from NumPy's PCG64 stream (integers, exact in float64 and stable across
+NumPy versions), so no BLAS or libm rounding enters them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numba
+import numpy as np
+import pytest
+
+from softrice.raster import coverage_count, rasterize
+
+
+def triangle_soup(seed: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """n triangles of sizes from a fraction of a pixel to wider than the target, some
+    crossing the near plane or behind the eye, duplicated so that equal depths tie."""
+    rng = np.random.default_rng(seed)
+    centre = rng.integers(-1300, 1300, (n, 1, 2)) / 1024.0  # NDC, a bit beyond the screen
+    size = 2.0 ** rng.integers(-9, 1, (n, 1, 1))  # NDC half-widths 1/512 .. 1
+    xy = centre + size * rng.integers(-1024, 1025, (n, 3, 2)) / 1024.0
+    z = rng.integers(-1100, 1100, (n, 3, 1)) / 1024.0
+    w = rng.integers(256, 2048, (n, 3, 1)) / 1024.0
+    w[:8, 0] = -w[:8, 0]  # one corner behind the eye: clipped by w > 0 and the near plane
+    clip = np.concatenate([xy * w, z * w, w], axis=2).reshape(-1, 4)
+    faces = np.arange(3 * n, dtype=np.int32).reshape(n, 3)
+    clip = np.vstack([clip, clip[: 3 * (n // 4)]])  # a quarter drawn twice: ties
+    faces = np.vstack([faces, faces[: n // 4] + 3 * n])
+    return clip, faces
+
+
+def digest(*arrays: np.ndarray | None) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(b"none" if a is None else np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
+
+
+CASES = {  # (seed, triangles, width, height, samples, cull) -> hash of depth, ids, bary
+    (1, 301, 97, 61, 1, "none"): "f97a1ac8348df64c",
+    (2, 151, 131, 203, 4, "back"): "33d1b1b3fdb7524c",
+    (3, 77, 257, 129, 1, "front"): "6f902b146847d8db",
+    (4, 509, 333, 71, 2, "none"): "b7c67c6d0e99bd05",
+}
+
+
+def _threads() -> list[int]:
+    return [1, 2] if numba.config.NUMBA_NUM_THREADS >= 2 else [1]
+
+
+@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("threads", _threads())
+def test_visibility_buffer_bits_are_pinned(case, threads):
+    seed, n, w, h, samples, cull = case
+    clip, faces = triangle_soup(seed, n)
+    r = rasterize(clip, faces, w, h, samples=samples, cull=cull, threads=threads)
+    assert r.stats["clipped"] > 0 and r.stats["drawn"] > n // 4  # the case exercises both
+    assert digest(r.depth, r.triangle, r.bary) == CASES[case]
+
+
+DEPTH_ONLY = {  # the same cases: depth alone, ids without barycentrics, coverage counts
+    (1, 301, 97, 61, 1, "none"): "d31b61e7486e5508",
+    (2, 151, 131, 203, 4, "back"): "25e998132152f539",
+    (3, 77, 257, 129, 1, "front"): "d210595680a779e0",
+    (4, 509, 333, 71, 2, "none"): "3780cd48f596a282",
+}
+
+
+@pytest.mark.parametrize("case", list(DEPTH_ONLY))
+def test_depth_only_ids_only_and_coverage_bits_are_pinned(case):
+    seed, n, w, h, samples, cull = case
+    clip, faces = triangle_soup(seed, n)
+    kw = {"samples": samples, "cull": cull}
+    depth = rasterize(clip, faces, w, h, bary=False, ids=False, **kw)
+    ids = rasterize(clip, faces, w, h, bary=False, **kw)
+    count = coverage_count(clip, faces, w, h, **kw)
+    assert depth.triangle is None and depth.bary is None and ids.bary is None
+    got = digest(depth.depth, ids.depth, ids.triangle, count)
+    assert got == DEPTH_ONLY[case]
