@@ -307,7 +307,15 @@ def _clip_polygon(poly, n, scratch, planes, gx, gy):
 @njit(cache=True)
 def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
     """Clip every triangle with status 2; returns new vertices and fan sub-triangles."""
-    todo = np.flatnonzero(status == 2)
+    n_todo = 0
+    for t in range(status.size):
+        n_todo += status[t] == 2
+    todo = np.empty(n_todo, np.int64)  # the triangles to clip, in order
+    n_todo = 0
+    for t in range(status.size):
+        if status[t] == 2:
+            todo[n_todo] = t
+            n_todo += 1
     cap_v = todo.size * _MAX_POLY
     vx = np.empty(cap_v, np.int64)
     vy = np.empty(cap_v, np.int64)
@@ -322,14 +330,14 @@ def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
     nv = 0
     nt = 0
     for t in todo:
-        planes = 0
+        # element loops: a slice copy from an array compiles Numba's shape-error message
         for k in range(3):
-            v = faces[t, k]
-            planes |= code[v]
-            poly[k, :4] = clip[v, :]
-            poly[k, 4:] = 0.0
-            poly[k, 4 + k] = 1.0
-        n = _clip_polygon(poly, np.int64(3), scratch, planes, gx, gy)  # one signature
+            for c in range(4):
+                poly[k, c] = clip[faces[t, k], c]
+            for c in range(3):
+                poly[k, 4 + c] = 1.0 if c == k else 0.0
+        planes = code[faces[t, 0]] | code[faces[t, 1]] | code[faces[t, 2]]
+        n = _clip_polygon(poly, np.int64(3), scratch, np.int64(planes), gx, gy)  # one signature
         if n < 3:
             continue
         first = nv
@@ -337,7 +345,8 @@ def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
             vx[nv], vy[nv], vz[nv], vq[nv] = _project(
                 poly[k, 0], poly[k, 1], poly[k, 2], poly[k, 3], width, height
             )
-            vb[nv, :] = poly[k, 4:]
+            for c in range(3):
+                vb[nv, c] = poly[k, 4 + c]
             nv += 1
         for k in range(1, n - 1):
             tri_v[nt, 0], tri_v[nt, 1], tri_v[nt, 2] = first, first + k, first + k + 1
@@ -420,32 +429,30 @@ def _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count, fill, ite
 
 
 @njit(cache=True, parallel=True)
+def _bin_chunks(bbox, status, clip_first, nsub, tiles_x, count, fill, items):
+    """One pass of :func:`_bin` over its chunks of triangles, chunk c in parallel iteration
+    c: counts per tile into ``count[c]`` (``fill.shape[1] == 0``), or the lists."""
+    n_chunks = count.shape[0]
+    size = (status.size + n_chunks - 1) // n_chunks
+    for c in prange(n_chunks):
+        t0, t1 = c * size, min(status.size, (c + 1) * size)
+        _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count[c], fill[c], items)
+
+
 def _bin(bbox, status, clip_first, nsub, tiles_x, tiles_y, n_chunks):
     """Per-tile lists of triangle ids in submission order (a CSR layout: tile i's list is
     items[start[i]:start[i + 1]]). Chunks of triangles are binned in parallel; a tile's
     list holds chunk 0's entries first, then chunk 1's, ..., so the order is the same for
     any thread count."""
-    m = status.size
-    n_tiles = tiles_x * tiles_y
-    size = (m + n_chunks - 1) // n_chunks
-    count = np.zeros((n_chunks, n_tiles), np.int64)
-    no_fill = np.zeros(0, np.int64)
-    no_items = np.zeros(0, np.int32)
-    for c in prange(n_chunks):
-        t0, t1 = c * size, min(m, (c + 1) * size)
-        _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count[c], no_fill, no_items)
-    start = np.zeros(n_tiles + 1, np.int64)
-    fill = np.empty((n_chunks, n_tiles), np.int64)
-    for tile in range(n_tiles):
-        o = start[tile]
-        for c in range(n_chunks):
-            fill[c, tile] = o
-            o += count[c, tile]
-        start[tile + 1] = o
+    count = np.zeros((n_chunks, tiles_x * tiles_y), np.int64)
+    _bin_chunks(bbox, status, clip_first, nsub, tiles_x, count, count[:, :0],
+                np.zeros(0, np.int32))  # fmt: skip
+    start = np.zeros(count.shape[1] + 1, np.int64)
+    np.cumsum(count.sum(axis=0), out=start[1:])
+    # chunk c's entries of a tile follow those of the chunks before it
+    fill = start[:-1] + np.cumsum(count, axis=0) - count
     items = np.empty(start[-1], np.int32)
-    for c in prange(n_chunks):
-        t0, t1 = c * size, min(m, (c + 1) * size)
-        _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count[c], fill[c], items)
+    _bin_chunks(bbox, status, clip_first, nsub, tiles_x, count, fill, items)
     return start, items
 
 
@@ -503,9 +510,24 @@ def _raster_tiles(
     sub_id, count,
 ):  # fmt: skip
     """Rasterize every tile's list into `depth`/`sub_id` (or, with count.size > 0, only
-    count covering triangles per sample). Tiles own disjoint pixels: no races.
+    count covering triangles per sample), one tile per parallel iteration. Tiles own
+    disjoint pixels: no races. The loop is kept apart from its body, :func:`_raster_tile`,
+    because Numba's parallel passes cost compile time in proportion to the code they see.
+    """
+    for tile in prange(start.size - 1):
+        # np.int64: the parallel loop's index is unsigned, so that one signature is compiled
+        _raster_tile(np.int64(tile), start, items, faces, clip_v, fx, fy, fz, bbox, ox, oy,
+                     tiles_x, width, height, depth, sub_id, count)  # fmt: skip
 
-    Every tile first clears its own pixels (depth 1.0, id -1, count 0): the clear runs in
+
+@njit(cache=True)
+def _raster_tile(
+    tile, start, items, faces, clip_v, fx, fy, fz, bbox, ox, oy, tiles_x, width, height,
+    depth, sub_id, count,
+):  # fmt: skip
+    """Rasterize the list of one tile.
+
+    The tile first clears its own pixels (depth 1.0, id -1, count 0): the clear runs in
     parallel and leaves the tile in the cache. ``sub_id.size == 0`` skips the ids
     (depth-only rendering). A row of a compact triangle narrower than ``MASKED`` columns tests
     every column of its bounding box, edge functions, depth and depth test in one branch-free
@@ -515,119 +537,118 @@ def _raster_tiles(
     n_samples = ox.size
     counting = count.size > 0
     want_ids = sub_id.size > 0
-    for tile in prange(start.size - 1):
-        tx0 = (tile % tiles_x) * TILE
-        ty0 = (tile // tiles_x) * TILE
-        tx1 = min(tx0 + TILE, width) - 1
-        ty1 = min(ty0 + TILE, height) - 1
+    tx0 = (tile % tiles_x) * TILE
+    ty0 = (tile // tiles_x) * TILE
+    tx1 = min(tx0 + TILE, width) - 1
+    ty1 = min(ty0 + TILE, height) - 1
+    for j in range(n_samples):
+        for row in range(ty0, ty1 + 1):
+            if counting:
+                count[j, row, tx0 : tx1 + 1] = 0
+                continue
+            depth[j, row, tx0 : tx1 + 1] = 1.0
+            if want_ids:
+                sub_id[j, row, tx0 : tx1 + 1] = -1
+    for k in range(start[tile], start[tile + 1]):
+        s = items[k]
+        i0, i1, i2 = _corners(s, faces, clip_v)
+        x0, y0, x1, y1, x2, y2 = fx[i0], fy[i0], fx[i1], fy[i1], fx[i2], fy[i2]
+        z0, z1, z2 = fz[i0], fz[i1], fz[i2]
+        area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+        if area < 0:  # make the winding clockwise on screen so inside means E >= 0
+            x1, y1, z1, x2, y2, z2 = x2, y2, z2, x1, y1, z1
+            area = -area
+        # Edge k is opposite vertex k: E_k(p) = a_k (p_x - x) + b_k (p_y - y).
+        a0, b0 = y1 - y2, x2 - x1
+        a1, b1 = y2 - y0, x0 - x2
+        a2, b2 = y0 - y1, x1 - x0
+        # top-left rule: samples on other edges are out, i.e. need E >= 1
+        bias0 = 0 if _is_top_left(x1, y1, x2, y2) else -1
+        bias1 = 0 if _is_top_left(x2, y2, x0, y0) else -1
+        bias2 = 0 if _is_top_left(x0, y0, x1, y1) else -1
+        # depth plane d = z0 + dzdx (p_x - x0) + dzdy (p_y - y0), from E_1 and E_2
+        f1 = (z1 - z0) / area
+        f2 = (z2 - z0) / area
+        dzdx = f1 * a1 + f2 * a2
+        dzdy = f1 * b1 + f2 * b2
+        c0 = max(bbox[s, 0], tx0)
+        c1 = min(bbox[s, 2], tx1)
+        r0 = max(bbox[s, 1], ty0)
+        r1 = min(bbox[s, 3], ty1)
+        # per-column steps of the edge functions, and their reciprocals for _span
+        s0, s1, s2 = a0 * SUBPIXEL, a1 * SUBPIXEL, a2 * SUBPIXEL
+        inv0 = 1.0 / s0 if s0 != 0 else 0.0
+        inv1 = 1.0 / s1 if s1 != 0 else 0.0
+        inv2 = 1.0 / s2 if s2 != 0 else 0.0
+        # a few columns: scan them; compact (covering at least 1/4 of its bounding box)
+        # and narrower than MASKED: test every column at once; else find the span first
+        box = (bbox[s, 2] - bbox[s, 0] + 1) * (bbox[s, 3] - bbox[s, 1] + 1)
+        compact = np.float64(box) * (SUBPIXEL * SUBPIXEL) <= 2.0 * area
+        narrow = c1 - c0 < NARROW
+        masked = not (narrow or counting) and c1 - c0 < MASKED and compact
         for j in range(n_samples):
-            for row in range(ty0, ty1 + 1):
-                if counting:
-                    count[j, row, tx0 : tx1 + 1] = 0
-                    continue
-                depth[j, row, tx0 : tx1 + 1] = 1.0
-                if want_ids:
-                    sub_id[j, row, tx0 : tx1 + 1] = -1
-        for k in range(start[tile], start[tile + 1]):
-            s = items[k]
-            i0, i1, i2 = _corners(s, faces, clip_v)
-            x0, y0, x1, y1, x2, y2 = fx[i0], fy[i0], fx[i1], fy[i1], fx[i2], fy[i2]
-            z0, z1, z2 = fz[i0], fz[i1], fz[i2]
-            area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
-            if area < 0:  # make the winding clockwise on screen so inside means E >= 0
-                x1, y1, z1, x2, y2, z2 = x2, y2, z2, x1, y1, z1
-                area = -area
-            # Edge k is opposite vertex k: E_k(p) = a_k (p_x - x) + b_k (p_y - y).
-            a0, b0 = y1 - y2, x2 - x1
-            a1, b1 = y2 - y0, x0 - x2
-            a2, b2 = y0 - y1, x1 - x0
-            # top-left rule: samples on other edges are out, i.e. need E >= 1
-            bias0 = 0 if _is_top_left(x1, y1, x2, y2) else -1
-            bias1 = 0 if _is_top_left(x2, y2, x0, y0) else -1
-            bias2 = 0 if _is_top_left(x0, y0, x1, y1) else -1
-            # depth plane d = z0 + dzdx (p_x - x0) + dzdy (p_y - y0), from E_1 and E_2
-            f1 = (z1 - z0) / area
-            f2 = (z2 - z0) / area
-            dzdx = f1 * a1 + f2 * a2
-            dzdy = f1 * b1 + f2 * b2
-            c0 = max(bbox[s, 0], tx0)
-            c1 = min(bbox[s, 2], tx1)
-            r0 = max(bbox[s, 1], ty0)
-            r1 = min(bbox[s, 3], ty1)
-            # per-column steps of the edge functions, and their reciprocals for _span
-            s0, s1, s2 = a0 * SUBPIXEL, a1 * SUBPIXEL, a2 * SUBPIXEL
-            inv0 = 1.0 / s0 if s0 != 0 else 0.0
-            inv1 = 1.0 / s1 if s1 != 0 else 0.0
-            inv2 = 1.0 / s2 if s2 != 0 else 0.0
-            # a few columns: scan them; compact (covering at least 1/4 of its bounding box)
-            # and narrower than MASKED: test every column at once; else find the span first
-            box = (bbox[s, 2] - bbox[s, 0] + 1) * (bbox[s, 3] - bbox[s, 1] + 1)
-            compact = np.float64(box) * (SUBPIXEL * SUBPIXEL) <= 2.0 * area
-            narrow = c1 - c0 < NARROW
-            masked = not (narrow or counting) and c1 - c0 < MASKED and compact
-            for j in range(n_samples):
-                sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
-                sy0 = r0 * SUBPIXEL + HALF_PIXEL + oy[j]  # sample y in row r0
-                # edge values in column c0 of row r0, then stepped down row by row
-                e0_row = a0 * (sx0 - x1) + b0 * (sy0 - y1) + bias0
-                e1_row = a1 * (sx0 - x2) + b1 * (sy0 - y2) + bias1
-                e2_row = a2 * (sx0 - x0) + b2 * (sy0 - y0) + bias2
-                for row in range(r0, r1 + 1):
-                    sy = sy0 + (row - r0) * SUBPIXEL
-                    e0, e1, e2 = e0_row, e1_row, e2_row
-                    e0_row += b0 * SUBPIXEL
-                    e1_row += b1 * SUBPIXEL
-                    e2_row += b2 * SUBPIXEL
-                    if masked:  # test every column of the bounding box, branch-free
-                        z_row = z0 + dzdy * (sy - y0)
-                        dx = np.float64(c0 * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
-                        depth_span = depth[j, row, c0 : c1 + 1]
-                        if not want_ids:
-                            for i in range(c1 + 1 - c0):
-                                inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
-                                z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
-                                d = depth_span[i]
-                                depth_span[i] = min(z, d) if inside else d
-                            continue
-                        id_span = sub_id[j, row, c0 : c1 + 1]
+            sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
+            sy0 = r0 * SUBPIXEL + HALF_PIXEL + oy[j]  # sample y in row r0
+            # edge values in column c0 of row r0, then stepped down row by row
+            e0_row = a0 * (sx0 - x1) + b0 * (sy0 - y1) + bias0
+            e1_row = a1 * (sx0 - x2) + b1 * (sy0 - y2) + bias1
+            e2_row = a2 * (sx0 - x0) + b2 * (sy0 - y0) + bias2
+            for row in range(r0, r1 + 1):
+                sy = sy0 + (row - r0) * SUBPIXEL
+                e0, e1, e2 = e0_row, e1_row, e2_row
+                e0_row += b0 * SUBPIXEL
+                e1_row += b1 * SUBPIXEL
+                e2_row += b2 * SUBPIXEL
+                if masked:  # test every column of the bounding box, branch-free
+                    z_row = z0 + dzdy * (sy - y0)
+                    dx = np.float64(c0 * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
+                    depth_span = depth[j, row, c0 : c1 + 1]
+                    if not want_ids:
                         for i in range(c1 + 1 - c0):
                             inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
                             z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
-                            nearer = inside and z < depth_span[i]
-                            id_span[i] = s if nearer else id_span[i]
-                            depth_span[i] = z if nearer else depth_span[i]
+                            d = depth_span[i]
+                            depth_span[i] = min(z, d) if inside else d
                         continue
-                    if narrow:  # a few columns: test each one
-                        lo, hi = c1 + 1, c0 - 1
-                        for col in range(c0, c1 + 1):
-                            if (e0 | e1 | e2) >= 0:
-                                lo, hi = min(lo, col), col
-                            e0 += s0
-                            e1 += s1
-                            e2 += s2
-                    else:
-                        lo, hi = _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, c1 - c0)
-                        lo, hi = c0 + lo, c0 + hi
-                    if counting:
-                        for col in range(lo, hi + 1):
-                            count[j, row, col] += 1
-                        continue
-                    z_row = z0 + dzdy * (sy - y0)
-                    # sample x minus x0 at column lo (exact in float64: below 2**53)
-                    dx = np.float64(lo * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
-                    depth_span = depth[j, row, lo : hi + 1]
-                    if not want_ids:
-                        for i in range(hi + 1 - lo):  # from 0: Numba vectorizes this loop
-                            z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
-                            depth_span[i] = min(z, depth_span[i])
-                        continue
-                    id_span = sub_id[j, row, lo : hi + 1]
-                    for i in range(hi + 1 - lo):
+                    id_span = sub_id[j, row, c0 : c1 + 1]
+                    for i in range(c1 + 1 - c0):
+                        inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
                         z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
-                        # branch-free depth test (the tile owns these pixels: no race)
-                        nearer = z < depth_span[i]
+                        nearer = inside and z < depth_span[i]
                         id_span[i] = s if nearer else id_span[i]
                         depth_span[i] = z if nearer else depth_span[i]
+                    continue
+                if narrow:  # a few columns: test each one
+                    lo, hi = c1 + 1, c0 - 1
+                    for col in range(c0, c1 + 1):
+                        if (e0 | e1 | e2) >= 0:
+                            lo, hi = min(lo, col), col
+                        e0 += s0
+                        e1 += s1
+                        e2 += s2
+                else:
+                    lo, hi = _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, c1 - c0)
+                    lo, hi = c0 + lo, c0 + hi
+                if counting:
+                    for col in range(lo, hi + 1):
+                        count[j, row, col] += 1
+                    continue
+                z_row = z0 + dzdy * (sy - y0)
+                # sample x minus x0 at column lo (exact in float64: below 2**53)
+                dx = np.float64(lo * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
+                depth_span = depth[j, row, lo : hi + 1]
+                if not want_ids:
+                    for i in range(hi + 1 - lo):  # from 0: Numba vectorizes this loop
+                        z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+                        depth_span[i] = min(z, depth_span[i])
+                    continue
+                id_span = sub_id[j, row, lo : hi + 1]
+                for i in range(hi + 1 - lo):
+                    z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+                    # branch-free depth test (the tile owns these pixels: no race)
+                    nearer = z < depth_span[i]
+                    id_span[i] = s if nearer else id_span[i]
+                    depth_span[i] = z if nearer else depth_span[i]
 
 
 # --------------------------------------------------------------------------------------
@@ -635,37 +656,45 @@ def _raster_tiles(
 # --------------------------------------------------------------------------------------
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, parallel=True)
 def _resolve(sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
     """Triangle ids per sample (``triangle.size == 0``: they are ``sub_id`` as they are) and
-    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none)."""
-    n_samples, height, width = sub_id.shape
+    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none), one row per
+    parallel iteration (the body is :func:`_resolve_row`)."""
+    for row in prange(sub_id.shape[1]):
+        _resolve_row(np.int64(row), sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0,
+                     triangle, bary)  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _resolve_row(row, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
+    """The triangle ids and barycentrics of one row of :func:`_resolve`."""
+    n_samples, _, width = sub_id.shape
     m = faces.shape[0]
-    for row in prange(height):
-        if triangle.size > 0:
-            for j in range(n_samples):
-                for col in range(width):
-                    s = sub_id[j, row, col]
-                    triangle[j, row, col] = s if s < m else clip_orig[s - m]
-        if bary.size == 0:
-            continue
-        # one row, one barycentric at a time (contiguous, so the divisions run in SIMD),
-        # then interleaved into bary
-        row_bary = np.empty((3, width), np.float32)
-        col = 0
-        while col < width:  # one run of pixels of the same triangle at a time
-            s = sub_id[0, row, col]
-            end = col + 1
-            while end < width and sub_id[0, row, end] == s:
-                end += 1
-            if s < 0:
-                row_bary[:, col:end] = np.nan
-            else:
-                _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
-            col = end
-        for col in range(width):
-            for k in range(3):
-                bary[row, col, k] = row_bary[k, col]
+    if triangle.size > 0:
+        for j in range(n_samples):
+            for col in range(width):
+                s = sub_id[j, row, col]
+                triangle[j, row, col] = s if s < m else clip_orig[s - m]
+    if bary.size == 0:
+        return
+    # one row, one barycentric at a time (contiguous, so the divisions run in SIMD),
+    # then interleaved into bary
+    row_bary = np.empty((3, width), np.float32)
+    col = 0
+    while col < width:  # one run of pixels of the same triangle at a time
+        s = sub_id[0, row, col]
+        end = col + 1
+        while end < width and sub_id[0, row, end] == s:
+            end += 1
+        if s < 0:
+            row_bary[:, col:end] = np.nan
+        else:
+            _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
+        col = end
+    for col in range(width):
+        for k in range(3):
+            bary[row, col, k] = row_bary[k, col]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
