@@ -57,7 +57,6 @@ HALF_PIXEL = SUBPIXEL // 2
 TILE = 64  # tile edge in pixels
 BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
 NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
-MASKED = 24  # rows of compact triangles narrower than this test every column (SIMD)
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
 # fixed-point values are < 2**29 and edge functions (products of differences) < 2**61.
@@ -529,10 +528,9 @@ def _raster_tile(
 
     The tile first clears its own pixels (depth 1.0, id -1, count 0): the clear runs in
     parallel and leaves the tile in the cache. ``sub_id.size == 0`` skips the ids
-    (depth-only rendering). A row of a compact triangle narrower than ``MASKED`` columns tests
-    every column of its bounding box, edge functions, depth and depth test in one branch-free
-    loop that runs in SIMD lanes; on wider rows the three edge functions first give the span
-    of covered columns, so the inner loop only interpolates depth and tests it.
+    (depth-only rendering). A row narrower than ``NARROW`` columns tests the edge functions in
+    each column; on wider rows they first give the span of covered columns, so the inner loop
+    only interpolates depth and tests it.
     """
     n_samples = ox.size
     counting = count.size > 0
@@ -580,12 +578,7 @@ def _raster_tile(
         inv0 = 1.0 / s0 if s0 != 0 else 0.0
         inv1 = 1.0 / s1 if s1 != 0 else 0.0
         inv2 = 1.0 / s2 if s2 != 0 else 0.0
-        # a few columns: scan them; compact (covering at least 1/4 of its bounding box)
-        # and narrower than MASKED: test every column at once; else find the span first
-        box = (bbox[s, 2] - bbox[s, 0] + 1) * (bbox[s, 3] - bbox[s, 1] + 1)
-        compact = np.float64(box) * (SUBPIXEL * SUBPIXEL) <= 2.0 * area
-        narrow = c1 - c0 < NARROW
-        masked = not (narrow or counting) and c1 - c0 < MASKED and compact
+        narrow = c1 - c0 < NARROW  # a few columns: scan them; else find the span first
         for j in range(n_samples):
             sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
             sy0 = r0 * SUBPIXEL + HALF_PIXEL + oy[j]  # sample y in row r0
@@ -599,25 +592,6 @@ def _raster_tile(
                 e0_row += b0 * SUBPIXEL
                 e1_row += b1 * SUBPIXEL
                 e2_row += b2 * SUBPIXEL
-                if masked:  # test every column of the bounding box, branch-free
-                    z_row = z0 + dzdy * (sy - y0)
-                    dx = np.float64(c0 * SUBPIXEL + HALF_PIXEL + ox[j] - x0)
-                    depth_span = depth[j, row, c0 : c1 + 1]
-                    if not want_ids:
-                        for i in range(c1 + 1 - c0):
-                            inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
-                            z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
-                            d = depth_span[i]
-                            depth_span[i] = min(z, d) if inside else d
-                        continue
-                    id_span = sub_id[j, row, c0 : c1 + 1]
-                    for i in range(c1 + 1 - c0):
-                        inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
-                        z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
-                        nearer = inside and z < depth_span[i]
-                        id_span[i] = s if nearer else id_span[i]
-                        depth_span[i] = z if nearer else depth_span[i]
-                    continue
                 if narrow:  # a few columns: test each one
                     lo, hi = c1 + 1, c0 - 1
                     for col in range(c0, c1 + 1):
