@@ -303,29 +303,32 @@ def _clip_polygon(poly, n, scratch, planes, gx, gy):
     return n
 
 
-@njit(cache=True)
 def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
-    """Clip every triangle with status 2; returns new vertices and fan sub-triangles."""
-    n_todo = 0
-    for t in range(status.size):
-        n_todo += status[t] == 2
-    todo = np.empty(n_todo, np.int64)  # the triangles to clip, in order
-    n_todo = 0
-    for t in range(status.size):
-        if status[t] == 2:
-            todo[n_todo] = t
-            n_todo += 1
-    cap_v = todo.size * _MAX_POLY
-    vx = np.empty(cap_v, np.int64)
-    vy = np.empty(cap_v, np.int64)
-    vz = np.empty(cap_v, np.float64)
-    vq = np.empty(cap_v, np.float64)
+    """Clip every triangle with status 2; returns new vertices and fan sub-triangles:
+    window positions, depths, 1/w and barycentrics (in the original triangle) of the new
+    vertices, the fans' corners, the original triangle of each and the fan size of each
+    input triangle. The buffers are allocated here, so the kernel compiles no allocator."""
+    todo = np.flatnonzero(status == 2)
+    cap_v, cap_t = todo.size * _MAX_POLY, todo.size * (_MAX_POLY - 2)
+    vx, vy = np.empty(cap_v, np.int64), np.empty(cap_v, np.int64)
+    vz, vq = np.empty(cap_v, np.float64), np.empty(cap_v, np.float64)
     vb = np.empty((cap_v, 3), np.float64)
-    tri_v = np.empty((todo.size * (_MAX_POLY - 2), 3), np.int32)
-    tri_orig = np.empty(todo.size * (_MAX_POLY - 2), np.int32)
-    nsub = np.zeros(faces.shape[0], np.int32)
-    poly = np.zeros((_MAX_POLY, 7), np.float64)
-    scratch = np.zeros((_MAX_POLY, 7), np.float64)
+    tri_v, tri_orig = np.empty((cap_t, 3), np.int32), np.empty(cap_t, np.int32)
+    nsub = np.zeros(len(faces), np.int32)
+    polygons = np.zeros((2, _MAX_POLY, 7), np.float64)  # the polygon and a scratch buffer
+    nv, nt = _clip_fans(clip, faces, code, todo, width, height, gx, gy, polygons, vx, vy, vz,
+                        vq, vb, tri_v, tri_orig, nsub)  # fmt: skip
+    return vx[:nv], vy[:nv], vz[:nv], vq[:nv], vb[:nv], tri_v[:nt], tri_orig[:nt], nsub
+
+
+@njit(cache=True)
+def _clip_fans(
+    clip, faces, code, todo, width, height, gx, gy, polygons, vx, vy, vz, vq, vb, tri_v,
+    tri_orig, nsub,
+):  # fmt: skip
+    """The kernel of :func:`_clip_triangles`: clips triangles ``todo`` in order, fills the
+    buffers and returns the numbers of new vertices and fan triangles."""
+    poly, scratch = polygons[0], polygons[1]
     nv = 0
     nt = 0
     for t in todo:
@@ -352,7 +355,7 @@ def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
             tri_orig[nt] = t
             nt += 1
         nsub[t] = n - 2
-    return vx[:nv], vy[:nv], vz[:nv], vq[:nv], vb[:nv], tri_v[:nt], tri_orig[:nt], nsub
+    return nv, nt
 
 
 @njit(cache=True, inline="always")
