@@ -633,45 +633,37 @@ def _raster_tile(
 # --------------------------------------------------------------------------------------
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _resolve(sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
     """Triangle ids per sample (``triangle.size == 0``: they are ``sub_id`` as they are) and
-    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none), one row per
-    parallel iteration (the body is :func:`_resolve_row`)."""
-    for row in prange(sub_id.shape[1]):
-        _resolve_row(np.int64(row), sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0,
-                     triangle, bary)  # fmt: skip
-
-
-@njit(cache=True, error_model="numpy")
-def _resolve_row(row, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
-    """The triangle ids and barycentrics of one row of :func:`_resolve`."""
-    n_samples, _, width = sub_id.shape
+    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none)."""
+    n_samples, height, width = sub_id.shape
     m = faces.shape[0]
-    if triangle.size > 0:
-        for j in range(n_samples):
-            for col in range(width):
-                s = sub_id[j, row, col]
-                triangle[j, row, col] = s if s < m else clip_orig[s - m]
-    if bary.size == 0:
-        return
-    # one row, one barycentric at a time (contiguous, so the divisions run in SIMD),
-    # then interleaved into bary
-    row_bary = np.empty((3, width), np.float32)
-    col = 0
-    while col < width:  # one run of pixels of the same triangle at a time
-        s = sub_id[0, row, col]
-        end = col + 1
-        while end < width and sub_id[0, row, end] == s:
-            end += 1
-        if s < 0:
-            row_bary[:, col:end] = np.nan
-        else:
-            _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
-        col = end
-    for col in range(width):
-        for k in range(3):
-            bary[row, col, k] = row_bary[k, col]
+    for row in prange(height):
+        if triangle.size > 0:
+            for j in range(n_samples):
+                for col in range(width):
+                    s = sub_id[j, row, col]
+                    triangle[j, row, col] = s if s < m else clip_orig[s - m]
+        if bary.size == 0:
+            continue
+        # one row, one barycentric at a time (contiguous, so the divisions run in SIMD),
+        # then interleaved into bary
+        row_bary = np.empty((3, width), np.float32)
+        col = 0
+        while col < width:  # one run of pixels of the same triangle at a time
+            s = sub_id[0, row, col]
+            end = col + 1
+            while end < width and sub_id[0, row, end] == s:
+                end += 1
+            if s < 0:
+                row_bary[:, col:end] = np.nan
+            else:
+                _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
+            col = end
+        for col in range(width):
+            for k in range(3):
+                bary[row, col, k] = row_bary[k, col]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
