@@ -147,7 +147,8 @@ class Option:
         if self.choices:
             by_word = {spell(v): v for v in self.choices}
             if text not in by_word:
-                raise ValueError(f"{self.name} must be one of {', '.join(by_word)}, got {text!r}")
+                raise ValueError(f"{self.name} must be one of {', '.join(by_word)}, got {text!r}"
+                                 f"{validation.suggestion(text, by_word)}")  # fmt: skip
             return by_word[text]
         try:
             value = self.kind(text)

@@ -16,6 +16,7 @@ the scene's (``softrice.scene``) and obscurance's (``softrice.obscurance._common
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Iterable
 from typing import Any
@@ -26,6 +27,25 @@ from numpy.typing import ArrayLike
 
 def _got(value: Any) -> str:
     return f"got {value!r}"
+
+
+def suggestion(value: Any, valid: Iterable[Any]) -> str:
+    """``" (did you mean 'pcf'?)"`` when a word is a near miss of one valid word (another
+    case, a typo: ``difflib``'s closest match), else ``""``.
+
+    Examples
+    --------
+    >>> suggestion("PCF", ("hard", "pcf")), suggestion("ssao", ("ls", "mbvo"))
+    (" (did you mean 'pcf'?)", '')
+    """
+    if not isinstance(value, str):
+        return ""
+    words = {str(v): v for v in valid if v is not None}
+    folded = {w.lower(): w for w in words}
+    if value.lower() in folded:
+        return f" (did you mean {folded[value.lower()]!r}?)"
+    close = difflib.get_close_matches(value, words, n=1, cutoff=0.75)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _fail(name: str, what: str, value: Any) -> ValueError:
@@ -166,11 +186,12 @@ def choice(value: Any, name: str, valid: Iterable[Any]) -> Any:
     'log'
     >>> choice("psm", "partition", ("pssm", "sdsm"))
     Traceback (most recent call last):
-    ValueError: partition must be one of 'pssm', 'sdsm', got 'psm'
+    ValueError: partition must be one of 'pssm', 'sdsm', got 'psm' (did you mean 'pssm'?)
     """
     valid = tuple(valid)
     if not any(_same(value, v) for v in valid):
-        raise _fail(name, "one of " + ", ".join(repr(v) for v in valid), value)
+        raise ValueError(f"{name} must be one of {', '.join(repr(v) for v in valid)}, "
+                         f"{_got(value)}{suggestion(value, valid)}")  # fmt: skip
     return value
 
 

@@ -113,6 +113,22 @@ def test_bad_option_value_is_one_line_and_status_2(capsys):
     assert "a number > 0, got -1.0" in error_line(capsys.readouterr().err)
 
 
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--shadow-filter", "PCF"], "got 'PCF' (did you mean 'pcf'?)"),
+        (["--partition", "sdms"], "got 'sdms' (did you mean 'sdsm'?)"),
+        (["--preset", "Fast"], "preset must be one of fast, balanced, accurate, got 'Fast' "
+                               "(did you mean 'fast'?)"),
+        (["--preset", "slow"], "preset must be one of fast, balanced, accurate, got 'slow' "),
+        (["--obscurance", "ssao"], "got 'ssao' (see"),  # nothing close: no guess
+    ],
+)  # fmt: skip
+def test_a_near_miss_is_named(capsys, argv, expected):
+    assert cli.main(["render", *argv]) == 2
+    assert expected in error_line(capsys.readouterr().err)
+
+
 def test_unknown_option_exits_2_from_the_console():
     done = run_cli("render", "--widht", "3")
     assert done.returncode == 2

@@ -42,6 +42,7 @@ from typing import TextIO
 
 from numba.core import event
 
+from softrice import validation
 from softrice.settings import (
     BIAS_OPTIONS,
     CLI_PRESET,
@@ -85,6 +86,16 @@ def render_defaults(preset: str | None = DEFAULT_PRESET) -> dict[str, object]:
     """The values the render options start from: the table's defaults (``render()``'s) with
     the preset's settings on top (keys are table names: ``bias`` as its three numbers)."""
     return {**defaults(), **(PRESETS[preset] if preset else {})}
+
+
+def _preset_name(text: str) -> str:
+    """argparse's ``type`` for ``--preset``: a name of ``PRESETS``, else the one-line error."""
+    if text not in PRESETS:
+        raise argparse.ArgumentTypeError(
+            f"preset must be one of {', '.join(PRESETS)}, got {text!r}"
+            f"{validation.suggestion(text, PRESETS)}"
+        )
+    return text
 
 
 def _type(option: Option) -> Callable[[str], object]:
@@ -137,7 +148,7 @@ def _add_render_options(p: argparse.ArgumentParser, d: dict[str, object], preset
     first = groups["raster"]
     first.add_argument(
         "--preset",
-        choices=tuple(PRESETS),
+        type=_preset_name,
         default=preset,
         help="named settings of the options below, from the speed/accuracy measurements "
         "(softrice.settings.PRESETS; README, 'Recommended settings'): fast, balanced "
