@@ -220,10 +220,18 @@ def _texel_density_view(frame: Frame) -> View:
     return View(
         images.colormap(log2, "coolwarm", -r, r, background=NO_VALUE),
         "texel_density: shadow-map texels per pixel, log scale; blue: undersampled "
-        "(blocky shadow edges), light grey 1:1, red: texels to spare; grey: no value",
+        "(blocky shadow edges), light grey 1:1, red: texels to spare",
         images.colormap(_samples(-r, r), "coolwarm", -r, r),
         ticks,
+        swatches=_no_value(log2),
     )
+
+
+def _no_value(values: np.ndarray) -> tuple[tuple[tuple[float, float, float], str], ...]:
+    """The "no value" swatch, if some pixels have none (NaN: no surface, no cascade)."""
+    if not np.isnan(values).any():
+        return ()
+    return ((tuple(float(c) for c in NO_VALUE), "no value"),)
 
 
 def _shadow_map_view(cascade) -> View:

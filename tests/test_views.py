@@ -135,6 +135,9 @@ def test_texel_density_blue_where_undersampled_red_where_texels_spare(frame):
     expected = matplotlib.colormaps["coolwarm"](t)[:, :3]
     np.testing.assert_allclose(view[spare | under], expected, atol=1e-6)
     assert np.all(view[~np.isfinite(density)] == 0.5)  # no value: mid grey
+    assert (~np.isfinite(density)).any()  # the background: so the key names the grey
+    swatches = views.frame_views(frame)["texel_density"].swatches
+    assert swatches == (((0.5, 0.5, 0.5), "no value"),)
 
 
 def test_visibility_is_inferno_dark_in_shadow_bright_in_light(frame):
