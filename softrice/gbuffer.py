@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from softrice.raster import RasterResult
 
@@ -222,13 +222,13 @@ def gbuffer_at(
     )  # fmt: skip
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _interpolate(
     triangle, bary, positions, faces, face_normals, vertex_normals, smooth, face_mesh,
     mesh_albedo, view, eye, position, normal, albedo, view_depth, mesh,
 ):  # fmt: skip
     height, width = triangle.shape
-    for row in prange(height):
+    for row in range(height):
         for col in range(width):
             t = triangle[row, col]
             if t < 0:

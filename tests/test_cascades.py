@@ -67,6 +67,41 @@ def test_cascades_follow_the_splits_and_cull_casters(sushi):
         assert np.all(vd[sel] >= c.near * (1 - 1e-6)) and np.all(vd[sel] <= c.far * (1 + 1e-6))
 
 
+def test_caster_vertices_renumber_the_faces_into_the_used_vertices():
+    rng = np.random.default_rng(7)
+    faces = rng.integers(0, 101, size=(37, 3))
+    used, corners = C.caster_vertices(faces, 103)
+    assert used.tolist() == sorted({int(v) for v in faces.ravel()})
+    np.testing.assert_array_equal(used[corners], faces)
+    positions = rng.normal(size=(103, 3))
+    np.testing.assert_array_equal(positions[used][corners], positions[faces])
+
+
+@pytest.mark.parametrize(("partition", "size", "samples"),
+                         [("sdsm", 333, 1), ("sheared-sdsm", 256, 1), ("pssm", 97, 4)])  # fmt: skip
+def test_culled_maps_equal_the_maps_of_every_triangle(sushi, partition, size, samples):
+    """Culling the casters and transforming only their vertices changes no texel a
+    receiver can compare against: the brute-force map (every triangle, every vertex) is
+    the same, bit for bit, except where it holds a surface behind all of the cascade's
+    receivers (the culled map is clear there, and both light every receiver)."""
+    scene, g = sushi
+    geometry = scene.merged()
+    shadows = C.build_cascades(scene, g, 320 / 180, partition, 3, size, samples=samples)
+    drawn = [c for c in shadows.cascades if not c.skipped]
+    assert drawn and any(c.casters.size < geometry.triangle_count // 2 for c in drawn)
+    for c in drawn:
+        clip = transforms.to_clip(geometry.positions, c.matrix)
+        draw = {"samples": samples, "bary": False, "ids": False}
+        every = sr.raster.rasterize(clip, geometry.faces, size, size, **draw).depth
+        casters = sr.raster.rasterize(clip, geometry.faces[c.casters], size, size, **draw).depth
+        assert casters.tobytes() == c.depth.tobytes(), (partition, c.index)  # same vertices
+        receivers = _clip_of(g.position[shadows.index == c.index].astype(np.float64), c.matrix)
+        deepest = (receivers[:, 2].max() + 1.0) / 2.0  # window depth of the farthest one
+        differ = every != c.depth
+        assert np.all(c.depth[differ] == 1.0) and np.all(every[differ] > deepest)
+        assert (c.depth < 1.0).any() and (every == c.depth).mean() > 0.9
+
+
 def _ground_and_casters(caster_z: float):
     """A plane seen from a camera at the origin looking down -z, a sun from behind the
     camera, and a box at z = caster_z (positive: behind the camera, out of view)."""

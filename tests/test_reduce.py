@@ -94,6 +94,19 @@ def test_all_empty_buffer_stays_nan():
     assert math.isnan(z_min) and math.isnan(z_max)
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("shape", [(1, 1), (7, 3), (127, 65), (187, 333)])
+def test_depth_bounds_is_the_top_of_the_pyramid_and_the_brute_force_extremes(shape, dtype):
+    a = _buffer(shape, seed=sum(shape)).astype(dtype)
+    valid = [float(x) for x in a.ravel() if not math.isnan(x)]  # the plain Python reference
+    top = minmax_pyramid(a)[-1]
+    expected = (min(valid), max(valid)) if valid else None
+    if expected is None:
+        assert all(math.isnan(z) for z in depth_bounds(a))
+        return
+    assert depth_bounds(a) == expected == (float(top.min[0, 0]), float(top.max[0, 0]))
+
+
 def test_depth_bounds_and_mask():
     a = _buffer((127, 65), seed=1)
     assert depth_bounds(a) == (float(np.nanmin(a)), float(np.nanmax(a)))

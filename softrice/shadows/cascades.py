@@ -475,8 +475,40 @@ def triangle_boxes(points_light: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     >>> [a.tolist() for a in triangle_boxes(points, np.array([[0, 1, 2]]))]
     [[[0.0, 0.0, -1.0]], [[2.0, 3.0, 0.0]]]
     """
-    corners = points_light[faces]  # (M, 3, 3)
-    return corners.min(axis=1), corners.max(axis=1)
+    a, b, c = (points_light[faces[:, k]] for k in range(3))  # (M, 3) corners each
+    return np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+
+
+def caster_vertices(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices the faces use, in index order, and the faces renumbered into them.
+
+    A cascade rasterizes only its casters, so only their vertices need transforming into
+    its clip space: ``positions[used][corners]`` is ``positions[faces]``.
+
+    Parameters
+    ----------
+    faces : numpy.ndarray
+        (K, 3) vertex indices, each below ``n_vertices``.
+    n_vertices : int
+        The number of vertices the indices point into.
+
+    Returns
+    -------
+    used : numpy.ndarray
+        (V,) int64 sorted indices of the vertices some face uses.
+    corners : numpy.ndarray
+        (K, 3) int64 indices into ``used``.
+
+    Examples
+    --------
+    >>> used, corners = caster_vertices(np.array([[5, 2, 7], [7, 2, 9]]), 10)
+    >>> used.tolist(), corners.tolist()
+    ([2, 5, 7, 9], [[1, 0, 2], [2, 0, 3]])
+    """
+    mark = np.zeros(n_vertices, np.bool_)
+    mark[faces] = True
+    number = np.cumsum(mark) - 1  # a used vertex's place among the used ones
+    return np.flatnonzero(mark), number[faces]
 
 
 def render_cascade(
@@ -534,9 +566,10 @@ def render_cascade(
     cascade.hi[2] = max(cascade.hi[2], float(tri_hi[casters, 2].max())) + margin
     cascade.lo = cascade.lo.copy()
     cascade.lo[2] -= margin
-    clip = transforms.to_clip(positions, cascade.matrix)
-    res = rasterize(clip, faces[casters], cascade.size, cascade.size, samples=samples,
-                    bary=False, ids=False)  # fmt: skip
+    used, corners = caster_vertices(faces[casters], len(positions))
+    clip = transforms.to_clip(positions[used], cascade.matrix)  # only the casters' vertices
+    res = rasterize(clip, corners, cascade.size, cascade.size, samples=samples, bary=False,
+                    ids=False)  # fmt: skip
     cascade.depth = res.depth
     cascade.timings = dict(res.timings)
     return cascade

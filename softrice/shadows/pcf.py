@@ -251,7 +251,7 @@ def kernel_offsets(filter: str, kernel: str = "box", radius: float = 1.0, taps: 
     return poisson_disk(taps, seed) * radius
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _texel(m, x, y, z, size):
     """Continuous texel coordinates (col, row) and window depth of a world point."""
     cx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z + m[0, 3]
@@ -261,7 +261,7 @@ def _texel(m, x, y, z, size):
     return (cx / cw + 1.0) * 0.5 * size, (1.0 - cy / cw) * 0.5 * size, (cz / cw + 1.0) * 0.5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _depth_slope(basis, shear, nx, ny, nz):
     """|grad z'| of a surface with world normal n, in light-space depth per unit of x, y.
 
@@ -276,7 +276,7 @@ def _depth_slope(basis, shear, nx, ny, nz):
     return min(np.sqrt((shear[0] - lx / lz) ** 2 + (shear[1] - ly / lz) ** 2), 100.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _plane_gradient(m, nx, ny, nz, size, limit):
     """Window depth per texel (g_u, g_v) along the map of the plane with normal n.
 
@@ -307,7 +307,7 @@ def _plane_gradient(m, nx, ny, nz, size, limit):
     return gu, gv
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _compare(maps, c, i, j, size, depth):
     """1.0 where texel (i, j) of map c is lit for a receiver at ``depth`` (outside: lit)."""
     if i < 0 or j < 0 or i >= size or j >= size or depth <= maps[c, i, j]:
@@ -315,7 +315,7 @@ def _compare(maps, c, i, j, size, depth):
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     """The comparison of one tap at continuous texel coordinates (u, v)."""
     if not bilinear:

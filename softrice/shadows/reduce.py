@@ -13,8 +13,8 @@ sees, found by two parallel reductions over the G-buffer:
 2. **Partition bounds.** Once every sample has a partition, the light-space AABB of each
    partition's samples gives a shadow-map frustum that is tight around the geometry (the
    paper's "tight partition frusta"). ``partition_bounds`` computes it as a reduction: each
-   tile of the screen reduces its samples to one partial AABB per partition, in parallel, and
-   the partial AABBs are then combined in tile order.
+   tile of the screen reduces its samples to one partial AABB per partition (a GPU's work
+   group per tile), and the partial AABBs are then combined in tile order.
 
 Empty pixels (no geometry; NaN in the G-buffer) take part in no reduction. A block or a
 partition without a sample is empty: NaN in the result. Minimum and maximum select one of the
@@ -176,6 +176,10 @@ def minmax_pyramid(values, factor: int = 2, *, mask=None) -> list[MinMaxLevel]:
 def depth_bounds(view_depth, *, mask=None) -> tuple[float, float]:
     """``(z_min, z_max)`` of the visible samples: the top of the min/max pyramid.
 
+    Minimum and maximum are exact and order-free, so the top equals one NaN-ignoring
+    reduction of the whole buffer, which is what the frame computes (the pyramid's levels
+    are for looking at: :func:`minmax_pyramid`).
+
     ``view_depth``: (H, W) float, NaN where empty (``GBuffer.view_depth``). When no pixel
     holds a sample the result is ``(nan, nan)``; the caller chooses a fallback (for example
     the camera's near and far planes), test with ``math.isnan(z_min)``.
@@ -202,8 +206,12 @@ def depth_bounds(view_depth, *, mask=None) -> tuple[float, float]:
     >>> depth_bounds(np.array([[1.0, 2.0, 3.0], [4.0, np.nan, 6.0]]))
     (1.0, 6.0)
     """
-    top = minmax_pyramid(view_depth, mask=mask)[-1]
-    return float(top.min[0, 0]), float(top.max[0, 0])
+    a = _level0(view_depth, mask)
+    if np.isnan(a).all():
+        return float("nan"), float("nan")
+    # min and max pick one of their inputs, so the pyramid's top is the NaN-ignoring min
+    # and max of the whole buffer, whatever the order: NumPy's one pass gives it directly
+    return float(np.nanmin(a)), float(np.nanmax(a))
 
 
 # --- mean pyramid ----------------------------------------------------------------------------
@@ -270,34 +278,36 @@ def mean_pyramid(values, factor: int = 2, *, mask=None) -> list[np.ndarray]:
 # --- per-partition light-space bounds --------------------------------------------------------
 
 
-@njit(cache=True, parallel=True)
-def _tile_bounds(points, partition, tile, lo, hi, count):
-    """Partial AABBs: lo, hi (T, P, 3) and count (T, P) for the T tiles, one tile per task."""
+@njit(cache=True)
+def _tiled_bounds(points, partition, tile, tile_lo, tile_hi, tile_count, lo, hi, count):
+    """Partial AABBs per tile (T, P, 3), then combined in tile order into (P, 3).
+
+    A GPU runs one work group per tile and combines their results afterwards; here the
+    tiles run one after another (a parallel loop did not pay for its compile time). Min
+    and max are exact, so neither the tile size nor the order changes the result."""
     height, width = partition.shape
     tiles_x = (width + tile - 1) // tile
-    for t in prange(lo.shape[0]):
+    tile_lo[:] = np.inf
+    tile_hi[:] = -np.inf
+    tile_count[:] = 0
+    for t in range(tile_lo.shape[0]):
         r0, c0 = (t // tiles_x) * tile, (t % tiles_x) * tile
-        lo[t] = np.inf
-        hi[t] = -np.inf
-        count[t] = 0
         for r in range(r0, min(r0 + tile, height)):
             for c in range(c0, min(c0 + tile, width)):
                 k = partition[r, c]
                 if k < 0:
                     continue
-                p = points[r, c]
-                if np.isnan(p[0]) or np.isnan(p[1]) or np.isnan(p[2]):
+                x, y, z = points[r, c, 0], points[r, c, 1], points[r, c, 2]
+                if np.isnan(x) or np.isnan(y) or np.isnan(z):
                     continue
-                count[t, k] += 1
-                for a in range(3):
-                    lo[t, k, a] = min(lo[t, k, a], p[a])
-                    hi[t, k, a] = max(hi[t, k, a], p[a])
-
-
-@njit(cache=True)
-def _combine_tiles(tile_lo, tile_hi, tile_count, lo, hi, count):
-    """Combine the partial AABBs in tile order (a fixed order: deterministic)."""
-    for k in range(lo.shape[0]):
+                tile_count[t, k] += 1
+                tile_lo[t, k, 0] = min(tile_lo[t, k, 0], x)
+                tile_lo[t, k, 1] = min(tile_lo[t, k, 1], y)
+                tile_lo[t, k, 2] = min(tile_lo[t, k, 2], z)
+                tile_hi[t, k, 0] = max(tile_hi[t, k, 0], x)
+                tile_hi[t, k, 1] = max(tile_hi[t, k, 1], y)
+                tile_hi[t, k, 2] = max(tile_hi[t, k, 2], z)
+    for k in range(lo.shape[0]):  # the combination, in tile order
         count[k] = 0
         lo[k] = np.inf
         hi[k] = -np.inf
@@ -340,7 +350,7 @@ def partition_bounds(
     Returns ``lo`` and ``hi`` (P, 3) in the dtype of the points, the exact min and max of the
     samples of each partition, and ``count`` (P,) int64, the number of samples. A partition
     without samples has NaN bounds and count 0. ``tile``: side of the square screen tiles
-    reduced in parallel (changes the speed, not the result).
+    (each reduced to partial AABBs first; changes the speed, not the result).
 
     Parameters
     ----------
@@ -388,8 +398,7 @@ def partition_bounds(
     tile_lo = np.empty((n_tiles, n_partitions, 3), p.dtype)
     tile_hi = np.empty_like(tile_lo)
     tile_count = np.empty((n_tiles, n_partitions), np.int64)
-    _tile_bounds(p, k, int(tile), tile_lo, tile_hi, tile_count)
     lo, hi = np.empty((n_partitions, 3), p.dtype), np.empty((n_partitions, 3), p.dtype)
     count = np.empty(n_partitions, np.int64)
-    _combine_tiles(tile_lo, tile_hi, tile_count, lo, hi, count)
+    _tiled_bounds(p, k, int(tile), tile_lo, tile_hi, tile_count, lo, hi, count)
     return lo, hi, count
