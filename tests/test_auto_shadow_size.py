@@ -63,6 +63,42 @@ def _median_density(g, shadows) -> list[float]:
             if not c.skipped]  # fmt: skip
 
 
+def _auto_size_by_the_formula(light, index, boxes, most, k, pad=3.0, step=64):
+    """auto_shadow_size written out pixel by pixel (square texels): the reference."""
+    height, width = index.shape
+    need = float(step)
+    for i, (lo, hi) in enumerate(boxes):
+        areas = []
+        for r in range(height - 1):
+            for c in range(width - 1):
+                if not index[r, c] == index[r, c + 1] == index[r + 1, c] == i:
+                    continue
+                (ax, ay), (bx, by) = (
+                    light[r, c + 1, :2] - light[r, c, :2],
+                    light[r + 1, c, :2] - light[r, c, :2],
+                )
+                a = abs(ax * by - ay * bx)
+                if np.isfinite(a) and a > 0:
+                    areas.append(a)
+        if areas:
+            e = max(hi[0] - lo[0], hi[1] - lo[1], 1e-12)
+            need = max(need, 2 * pad + np.sqrt(k * e * e / np.median(areas)))
+    return int(min(most, max(step, step * np.ceil(need / step))))
+
+
+@pytest.mark.parametrize("density", [0.25, 4.0, 16.0])
+@pytest.mark.parametrize("most", [128, 1024, 8192])
+def test_auto_size_matches_the_formula_pixel_by_pixel(sushi, density, most):
+    scene, gbuffers = sushi
+    g = gbuffers[(97, 55)]
+    shadows, _ = _auto(scene, g)
+    light = C._apply(shadows.light_view, g.position.astype(np.float64).reshape(-1, 3))
+    light = light.reshape(g.position.shape)
+    boxes = [(c.lo, c.hi) for c in shadows.cascades]
+    got = C.auto_shadow_size(light, shadows.index, boxes, most, density)
+    assert got == _auto_size_by_the_formula(light, shadows.index, boxes, most, density)
+
+
 def test_smaller_images_get_smaller_maps_never_above_the_cap(sushi):
     scene, gbuffers = sushi
     for cap, density in [(256, 16.0), (2048, 16.0), (8192, 1.0)]:

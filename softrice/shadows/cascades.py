@@ -956,20 +956,24 @@ def auto_shadow_size(
     256
     """
     need, k = float(step), float(texels_per_pixel)
-    xy = samples_light[..., :2].astype(np.float64)
-    dx = xy[:-1, 1:] - xy[:-1, :-1]
-    dy = xy[1:, :-1] - xy[:-1, :-1]
+    x = np.asarray(samples_light[..., 0], np.float64)
+    y = np.asarray(samples_light[..., 1], np.float64)
+    x0, y0 = x[:-1, :-1], y[:-1, :-1]
+    area = np.abs((x[:-1, 1:] - x0) * (y[1:, :-1] - y0) - (y[:-1, 1:] - y0) * (x[1:, :-1] - x0))
     here = index[:-1, :-1]
     same = (here == index[:-1, 1:]) & (here == index[1:, :-1])
-    area = np.abs(dx[..., 0] * dy[..., 1] - dx[..., 1] * dy[..., 0])
+    counted = same & (here >= 0) & np.isfinite(area) & (area > 0)
+    areas, cascade = area[counted], here[counted]  # every cascade's footprints, once
     for i, (lo, hi) in enumerate(boxes):
-        footprint = area[same & (here == i) & np.isfinite(area) & (area > 0)]
+        footprint = areas[cascade == i]
         if footprint.size == 0:
             continue
         extent = np.maximum(np.asarray(hi[:2], np.float64) - lo[:2], 1e-12)
         if square:
             extent = np.full(2, extent.max())
         need = max(need, 2 * pad_texels + np.sqrt(k * extent.prod() / np.median(footprint)))
+        if need >= most:  # the cap: the other cascades cannot change the answer
+            break
     return int(min(most, max(step, step * np.ceil(need / step))))
 
 
