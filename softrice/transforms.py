@@ -160,6 +160,49 @@ def orthographic(
     return p
 
 
+#: Rows per block of :func:`affine_rows`: a (16385, 3) by (3, 4) product stays under
+#: OpenBLAS's threading threshold (``m n k <= 262144``), so it runs on the calling thread.
+BLOCK_ROWS = 16384
+
+
+def affine_rows(points: np.ndarray, linear: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """``points @ linear.T + offset`` for (N, 3) float64 points, in blocks of rows.
+
+    Row for row the same arithmetic (and the same bits) as the one product; the blocks
+    keep OpenBLAS on the calling thread. Its worker threads spin while they wait, so when
+    other processes keep the cores busy a threaded product of a G-buffer's million points
+    takes many times as long as a serial one (``benchmarks/affine_rows.py``).
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        (N, 3) float64 points.
+    linear : numpy.ndarray
+        (R, 3) float64 matrix.
+    offset : numpy.ndarray
+        (R,) float64 translation.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, R) float64.
+
+    Examples
+    --------
+    >>> affine_rows(np.array([[1.0, 2.0, 3.0]]), 2 * np.eye(3), np.array([0.0, 0.0, 1.0]))
+    array([[2., 4., 7.]])
+    """
+    linear_t, offset = np.asarray(linear).T, np.asarray(offset)
+    n = len(points)
+    out = np.empty((n, linear_t.shape[1]))
+    bounds = [*range(0, n, BLOCK_ROWS), n]
+    if len(bounds) > 2 and bounds[-1] - bounds[-2] == 1:
+        del bounds[-2]  # NumPy multiplies a single row another way (gemv): no 1-row block
+    for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
+        np.add(points[start:stop] @ linear_t, offset, out=out[start:stop])
+    return out
+
+
 def to_clip(positions: ArrayLike, matrix: np.ndarray) -> np.ndarray:
     """Homogeneous clip coordinates (N, 4) of world positions (N, 3) under ``matrix``.
 
@@ -186,7 +229,7 @@ def to_clip(positions: ArrayLike, matrix: np.ndarray) -> np.ndarray:
     m = np.asarray(matrix, dtype=np.float64)
     if m.shape != (4, 4):
         raise ValueError(f"matrix must be 4x4, got {m.shape}")
-    return p @ m[:, :3].T + m[:, 3]
+    return affine_rows(p, m[:, :3], m[:, 3])
 
 
 def frustum_corners(view_projection: np.ndarray) -> np.ndarray:

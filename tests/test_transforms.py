@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from softrice import transforms
+from softrice.transforms import BLOCK_ROWS, affine_rows
 
 finite = st.floats(-50.0, 50.0, allow_nan=False)
 points = st.tuples(finite, finite, finite).map(np.array)
@@ -138,3 +140,24 @@ def test_to_clip_matches_matrix_product():
     np.testing.assert_allclose(transforms.to_clip(p, m), expected, rtol=1e-12)
     with pytest.raises(ValueError, match="positions"):
         transforms.to_clip(p[:, :2], m)
+
+
+@pytest.mark.parametrize(
+    "n",
+    [0, 1, 2, 7, BLOCK_ROWS - 1, BLOCK_ROWS, BLOCK_ROWS + 1, BLOCK_ROWS + 2, 3 * BLOCK_ROWS + 5],
+)
+@pytest.mark.parametrize("rows", [3, 4])
+def test_affine_rows_gives_the_bits_of_the_one_product(n, rows):
+    rng = np.random.default_rng(n + rows)
+    points = rng.normal(size=(n, 3)) * 30.0
+    points[::97, 1] = np.nan  # empty G-buffer pixels stay NaN in their rows
+    m = rng.normal(size=(4, 4))
+    got = affine_rows(points, m[:rows, :3], m[:rows, 3])
+    assert got.shape == (n, rows)
+    assert np.array_equal(got, points @ m[:rows, :3].T + m[:rows, 3], equal_nan=True)
+    for i in range(0, n, max(1, n // 5)):  # against exact rational arithmetic
+        if np.isnan(points[i]).any():
+            continue
+        exact = [sum(Fraction(m[r, k]) * Fraction(points[i, k]) for k in range(3))
+                 + Fraction(m[r, 3]) for r in range(rows)]  # fmt: skip
+        assert np.allclose(got[i], [float(e) for e in exact], rtol=1e-13, atol=1e-12)

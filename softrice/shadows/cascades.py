@@ -195,7 +195,7 @@ def light_view_matrix(basis: np.ndarray, shear: np.ndarray | None = None) -> np.
 
 
 def _apply(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
-    return points @ matrix[:3, :3].T + matrix[:3, 3]
+    return transforms.affine_rows(points, matrix[:3, :3], matrix[:3, 3])
 
 
 # --------------------------------------------------------------------------------------
