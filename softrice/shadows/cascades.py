@@ -519,7 +519,9 @@ def render_cascade(
     tri_hi: np.ndarray,
     samples: int = 1,
 ) -> Cascade:
-    """Cull casters, pull the near plane back to the nearest one, rasterize the map.
+    """Cull casters, pull the near plane back to the nearest one, rasterize the map (only
+    the casters' vertices are transformed into the cascade's clip space:
+    :func:`caster_vertices`).
 
     Sets ``cascade.casters``, ``cascade.depth`` and ``cascade.timings``, and moves the box's
     z range: ``hi[2]`` up to the nearest caster (plus a margin of ``1e-4`` of the depth
