@@ -88,7 +88,8 @@ def test_culled_maps_equal_the_maps_of_every_triangle(sushi, partition, size, sa
     geometry = scene.merged()
     shadows = C.build_cascades(scene, g, 320 / 180, partition, 3, size, samples=samples)
     drawn = [c for c in shadows.cascades if not c.skipped]
-    assert drawn and any(c.casters.size < geometry.triangle_count // 2 for c in drawn)
+    share = [2 * c.casters.size / geometry.triangle_count for c in drawn]
+    assert min(share) < 1.0 <= max(share)  # both ways of render_cascade: compacted and not
     for c in drawn:
         clip = transforms.to_clip(geometry.positions, c.matrix)
         draw = {"samples": samples, "bary": False, "ids": False}

@@ -519,9 +519,9 @@ def render_cascade(
     tri_hi: np.ndarray,
     samples: int = 1,
 ) -> Cascade:
-    """Cull casters, pull the near plane back to the nearest one, rasterize the map (only
-    the casters' vertices are transformed into the cascade's clip space:
-    :func:`caster_vertices`).
+    """Cull casters, pull the near plane back to the nearest one, rasterize the map (when
+    the casters are under half of the faces, only their vertices are transformed into the
+    cascade's clip space: :func:`caster_vertices`; the map is the same either way).
 
     Sets ``cascade.casters``, ``cascade.depth`` and ``cascade.timings``, and moves the box's
     z range: ``hi[2]`` up to the nearest caster (plus a margin of ``1e-4`` of the depth
@@ -568,8 +568,11 @@ def render_cascade(
     cascade.hi[2] = max(cascade.hi[2], float(tri_hi[casters, 2].max())) + margin
     cascade.lo = cascade.lo.copy()
     cascade.lo[2] -= margin
-    used, corners = caster_vertices(faces[casters], len(positions))
-    clip = transforms.to_clip(positions[used], cascade.matrix)  # only the casters' vertices
+    corners, used = faces[casters], positions
+    if 2 * casters.size < len(faces):  # a small share: transform only the casters' vertices
+        kept, corners = caster_vertices(corners, len(positions))
+        used = positions[kept]
+    clip = transforms.to_clip(used, cascade.matrix)
     res = rasterize(clip, corners, cascade.size, cascade.size, samples=samples, bary=False,
                     ids=False)  # fmt: skip
     cascade.depth = res.depth
