@@ -195,7 +195,7 @@ def light_view_matrix(basis: np.ndarray, shear: np.ndarray | None = None) -> np.
 
 
 def _apply(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
-    return points @ matrix[:3, :3].T + matrix[:3, 3]
+    return transforms.affine_rows(points, matrix[:3, :3], matrix[:3, 3])
 
 
 # --------------------------------------------------------------------------------------
@@ -475,8 +475,40 @@ def triangle_boxes(points_light: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     >>> [a.tolist() for a in triangle_boxes(points, np.array([[0, 1, 2]]))]
     [[[0.0, 0.0, -1.0]], [[2.0, 3.0, 0.0]]]
     """
-    corners = points_light[faces]  # (M, 3, 3)
-    return corners.min(axis=1), corners.max(axis=1)
+    a, b, c = (points_light[faces[:, k]] for k in range(3))  # (M, 3) corners each
+    return np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+
+
+def caster_vertices(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices the faces use, in index order, and the faces renumbered into them.
+
+    A cascade rasterizes only its casters, so only their vertices need transforming into
+    its clip space: ``positions[used][corners]`` is ``positions[faces]``.
+
+    Parameters
+    ----------
+    faces : numpy.ndarray
+        (K, 3) vertex indices, each below ``n_vertices``.
+    n_vertices : int
+        The number of vertices the indices point into.
+
+    Returns
+    -------
+    used : numpy.ndarray
+        (V,) int64 sorted indices of the vertices some face uses.
+    corners : numpy.ndarray
+        (K, 3) int64 indices into ``used``.
+
+    Examples
+    --------
+    >>> used, corners = caster_vertices(np.array([[5, 2, 7], [7, 2, 9]]), 10)
+    >>> used.tolist(), corners.tolist()
+    ([2, 5, 7, 9], [[1, 0, 2], [2, 0, 3]])
+    """
+    mark = np.zeros(n_vertices, np.bool_)
+    mark[faces] = True
+    number = np.cumsum(mark) - 1  # a used vertex's place among the used ones
+    return np.flatnonzero(mark), number[faces]
 
 
 def render_cascade(
@@ -487,7 +519,9 @@ def render_cascade(
     tri_hi: np.ndarray,
     samples: int = 1,
 ) -> Cascade:
-    """Cull casters, pull the near plane back to the nearest one, rasterize the map.
+    """Cull casters, pull the near plane back to the nearest one, rasterize the map (when
+    the casters are under half of the faces, only their vertices are transformed into the
+    cascade's clip space: :func:`caster_vertices`; the map is the same either way).
 
     Sets ``cascade.casters``, ``cascade.depth`` and ``cascade.timings``, and moves the box's
     z range: ``hi[2]`` up to the nearest caster (plus a margin of ``1e-4`` of the depth
@@ -534,9 +568,13 @@ def render_cascade(
     cascade.hi[2] = max(cascade.hi[2], float(tri_hi[casters, 2].max())) + margin
     cascade.lo = cascade.lo.copy()
     cascade.lo[2] -= margin
-    clip = transforms.to_clip(positions, cascade.matrix)
-    res = rasterize(clip, faces[casters], cascade.size, cascade.size, samples=samples,
-                    bary=False, ids=False)  # fmt: skip
+    corners, used = faces[casters], positions
+    if 2 * casters.size < len(faces):  # a small share: transform only the casters' vertices
+        kept, corners = caster_vertices(corners, len(positions))
+        used = positions[kept]
+    clip = transforms.to_clip(used, cascade.matrix)
+    res = rasterize(clip, corners, cascade.size, cascade.size, samples=samples, bary=False,
+                    ids=False)  # fmt: skip
     cascade.depth = res.depth
     cascade.timings = dict(res.timings)
     return cascade
@@ -923,20 +961,24 @@ def auto_shadow_size(
     256
     """
     need, k = float(step), float(texels_per_pixel)
-    xy = samples_light[..., :2].astype(np.float64)
-    dx = xy[:-1, 1:] - xy[:-1, :-1]
-    dy = xy[1:, :-1] - xy[:-1, :-1]
+    x = np.asarray(samples_light[..., 0], np.float64)
+    y = np.asarray(samples_light[..., 1], np.float64)
+    x0, y0 = x[:-1, :-1], y[:-1, :-1]
+    area = np.abs((x[:-1, 1:] - x0) * (y[1:, :-1] - y0) - (y[:-1, 1:] - y0) * (x[1:, :-1] - x0))
     here = index[:-1, :-1]
     same = (here == index[:-1, 1:]) & (here == index[1:, :-1])
-    area = np.abs(dx[..., 0] * dy[..., 1] - dx[..., 1] * dy[..., 0])
+    counted = same & (here >= 0) & np.isfinite(area) & (area > 0)
+    areas, cascade = area[counted], here[counted]  # every cascade's footprints, once
     for i, (lo, hi) in enumerate(boxes):
-        footprint = area[same & (here == i) & np.isfinite(area) & (area > 0)]
+        footprint = areas[cascade == i]
         if footprint.size == 0:
             continue
         extent = np.maximum(np.asarray(hi[:2], np.float64) - lo[:2], 1e-12)
         if square:
             extent = np.full(2, extent.max())
         need = max(need, 2 * pad_texels + np.sqrt(k * extent.prod() / np.median(footprint)))
+        if need >= most:  # the cap: the other cascades cannot change the answer
+            break
     return int(min(most, max(step, step * np.ceil(need / step))))
 
 
