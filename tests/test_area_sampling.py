@@ -499,22 +499,39 @@ def exact_errors(got: np.ndarray, img: np.ndarray, i: int, j: int, a: float) -> 
 
 
 def fixed_point_bound(img: np.ndarray) -> np.ndarray:
-    """Per channel: half a fixed-point step (each texel's rounding) plus 2^-48 of the
-    channel's power-of-two peak (the float64 rounding of <= 9 weighted deviations, each
-    below twice the peak, and of the final division)."""
+    """Per channel, for a peak below ``2^e``: half a fixed-point step ``2^(e - F - 1)``
+    (each texel's rounding) plus ``25 u 2^e``, ``u = 2^-53``, the float64 rounding: the 9
+    weighted deviations ``w d`` (``|d| <= 2 n 2^F`` in steps, ``sum w n = area``) each carry
+    3 roundings and their sum 8 more (<= 11 u of ``2 area 2^F``), the division by the area
+    1 u of ``2^(F+1)``, the addition of the pixel's value 1 u of ``2^F``."""
     h, w, _ = img.shape
     peak = np.ldexp(1.0, np.frexp(np.abs(img).max(axis=(0, 1)))[1])
-    return peak * (2.0 ** -(AS.fixed_point_bits(h, w) + 1) + 2.0**-48)
+    return peak * (2.0 ** -(AS.fixed_point_bits(h, w) + 1) + 25 * 2.0**-53)
+
+
+def half_step(img: np.ndarray) -> np.ndarray:
+    """Per channel: half a fixed-point step, ``2^(e - F - 1)`` for a peak below ``2^e``."""
+    h, w, _ = img.shape
+    peak = np.ldexp(1.0, np.frexp(np.abs(img).max(axis=(0, 1)))[1])
+    return peak * 2.0 ** -(AS.fixed_point_bits(h, w) + 1)
+
+
+def round_half_up(x: float, scale: float) -> Fraction:
+    """The fixed-point value of ``x``, exactly: ``floor(x scale + 1/2) / scale`` in Fractions."""
+    return Fraction(math.floor(Fraction(x) * Fraction(scale) + Fraction(1, 2))) / Fraction(scale)
 
 
 def odd_channels(rng, h, w):
-    """Moment-like channels with depths at exactly 0 and 1, and one spanning 1e-6 .. 1e6."""
+    """Moment-like channels with depths at exactly 0 and 1, one spanning 1e-6 .. 1e6, one
+    near 1e290 and one near 1e-300 (too small for a float64 scale)."""
     u = rng.uniform(0.0, 1.0, (h, w))
     u[::3, ::2] = 0.0
     u[1::4, 1::3] = 1.0
     c = (rng.uniform(size=(h, w)) > 0.2).astype(float)
     wide = np.exp(rng.uniform(np.log(1e-6), np.log(1e6), (h, w)))
-    return np.stack([c, c * u, c * u**2, c * u**4, -wide, wide * 1e290], axis=-1)
+    # the last channel's peak (~1e-300) is below 2^(F - 1023): no float64 scale reaches it
+    tiny = -wide * 1e-306
+    return np.stack([c, c * u, c * u**2, c * u**4, -wide, wide * 1e290, tiny], axis=-1)
 
 
 @pytest.mark.parametrize("h, w", [(7, 11), (13, 5), (1, 9), (17, 23)])
@@ -557,6 +574,114 @@ def test_fixed_box_means_keep_a_flat_footprint_exact():
     chans[..., 1] = 1.0
     got = AS.box_means(chans, np.full((9, 14), 3.3), sums="fixed")
     assert np.all(got[..., 0] == 0.3125) and np.all(got[..., 1] == 1.0)
+
+
+def test_fixed_texels_are_rounded_to_within_half_a_step_exactly():
+    # a <= 1/2 reads the pixel's own texel: the output is its fixed-point value, with no
+    # float sums, so the error is the rounding alone, at most half a step (exact Fractions)
+    h, w = 13, 7  # F = 52
+    rng = np.random.default_rng(8)
+    chans = odd_channels(rng, h, w)[..., :6]
+    got = AS.box_means(chans, np.full((h, w), 0.375), sums="fixed")
+    bound = half_step(chans)
+    scale = AS.fixed_point_scales(chans)
+    for i in range(h):
+        for j in range(w):
+            for c in range(chans.shape[2]):
+                x = float(chans[i, j, c])
+                assert Fraction(float(got[i, j, c])) == round_half_up(x, scale[c])
+                assert abs(Fraction(float(got[i, j, c])) - Fraction(x)) <= Fraction(bound[c])
+
+
+def test_fixed_rounding_is_exact_at_the_half():
+    # x scale = 1/2 - 2^-54 rounds down (floor(y + 1/2) rounded it up), 1/2 rounds up,
+    # 1/2 + 2^-53 up; the peak 1.0 sets the scale 2^51 at 3 x 5 (F = 52)
+    chans = np.zeros((3, 5, 1))
+    chans[0, 0] = 1.0
+    chans[1, 1] = (0.5 - 2.0**-54) * 2.0**-51
+    chans[1, 2] = 0.5 * 2.0**-51
+    chans[1, 3] = (0.5 + 2.0**-53) * 2.0**-51
+    chans[2, 0] = (3 - 2.0**-51) * 2.0**-51  # 3 - tiny: down to 3
+    chans[2, 1] = -(0.5 - 2.0**-54) * 2.0**-51  # negative: to 0
+    chans[2, 2] = -1.5 * 2.0**-51  # -1.5 half up: -1
+    assert AS.fixed_point_scales(chans)[0] == 2.0**51
+    got = AS.box_means(chans, np.full((3, 5), 0.5), sums="fixed")[..., 0]
+    want = np.zeros((3, 5))
+    want[0, 0] = 1.0
+    want[1, 2:4] = 2.0**-51
+    want[2, 0] = 3 * 2.0**-51
+    want[2, 2] = -(2.0**-51)
+    np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("h, w", [(9, 14), (5, 3), (611, 1023)])
+def test_fixed_box_means_of_a_flat_non_dyadic_channel_are_its_fixed_point_value(h, w):
+    # 0.3 is not dyadic: every deviation is the integer 0, so each mean is the texel's
+    # rounded value exactly, round_half_up(0.3) (0.7 and 1/3 next to it: one of them rounds
+    # up, one down, so floor or truncation instead fails)
+    chans = np.empty((h, w, 3))
+    chans[..., 0], chans[..., 1], chans[..., 2] = 0.3, 0.7, 1 / 3
+    scale = AS.fixed_point_scales(chans)
+    got = AS.box_means(chans, np.full((h, w), 3.3), sums="fixed")
+    for c in range(3):
+        want = round_half_up(float(chans[0, 0, c]), scale[c])
+        assert all(Fraction(float(g)) == want for g in np.unique(got[..., c]))
+        assert abs(want - Fraction(float(chans[0, 0, c]))) <= Fraction(half_step(chans)[c])
+
+
+def test_fixed_precision_claim_at_720p_is_two_to_minus_f_of_the_peak():
+    # the docstrings' claim: at 1280 x 720 (F = 41) a mean is within half a step, at most
+    # 2^-41 of the channel's peak; a peak of exactly 1.0 is below 2^1, so the step is 2^-40
+    # and an error of nearly 2^-41 (more than 2^-42) is reached
+    h, w = 611, 1023  # F = 41, as at 1280 x 720
+    chans = np.full((h, w, 1), 1 / 3)
+    chans[0, 0] = 1.0
+    chans[5, 5] = (2.0**39 + 0.5 - 2.0**-11) * 2.0**-40  # 2^-11 below half a step
+    got = AS.box_means(chans, np.full((h, w), 0.25), sums="fixed")
+    errs = [
+        abs(Fraction(float(got[i, j, 0])) - Fraction(float(chans[i, j, 0])))
+        for i, j in [(5, 5), (7, 9)]
+    ]
+    assert all(e <= Fraction(2) ** -41 for e in errs)
+    assert all(e > Fraction(2) ** -42 for e in errs)  # 1/3: about a third of a step
+
+
+def test_fixed_box_means_of_tiny_and_subnormal_peaks_match_double_double():
+    # peaks below 2^(F - 1023) have no float64 scale: they are summed in double-double
+    rng = np.random.default_rng(4)
+    chans = np.stack(
+        [rng.uniform(size=(5, 7)) * 1e-300, np.full((5, 7), 5e-324), rng.uniform(size=(5, 7))],
+        axis=-1,
+    )
+    chans[0, 0, 1] = 1e-310
+    a = np.full((5, 7), 2.0)
+    scales = AS.fixed_point_scales(chans)
+    assert np.isinf(scales[:2]).all() and np.isfinite(scales[2])
+    got = AS.box_means(chans, a, sums="fixed")
+    np.testing.assert_array_equal(got[..., :2], AS.box_means(chans[..., :2], a))
+    assert (got[..., 0] > 0).all()
+    one = AS.box_means(np.array([[[0.3, -1e-300, 5.0]]]), np.array([[3.0]]), sums="fixed")
+    assert one[0, 0, 1] == -1e-300 and one[0, 0, 2] == 5.0  # was -0.0 (an inf scale)
+
+
+@pytest.mark.parametrize(
+    "channels",
+    [np.ones((3, 4)), np.full((3, 4, 1), np.nan), np.full((3, 4, 1), np.inf), [[["a"]]]],
+    ids=["2-D", "NaN", "inf", "strings"],
+)
+def test_fixed_point_scales_rejects_bad_channels_in_one_line(channels):
+    with pytest.raises(ValueError, match="^channels must [^\n]*$"):
+        AS.fixed_point_scales(channels)
+
+
+def test_fixed_point_scales_accepts_lists():
+    assert AS.fixed_point_scales([[[1.0, 0.0]]]).tolist() == [2.0**51, 2.0**52]
+
+
+def test_fixed_point_bits_rejects_frames_too_large_for_int64():
+    assert AS.fixed_point_bits(2**30, 2**29) == 1  # H W = 2^59: 60 bits, F = 1
+    with pytest.raises(ValueError, match="^height \\* width must be below 2\\^60[^\n]*$"):
+        AS.fixed_point_bits(10**10, 10**10)
 
 
 def test_fixed_point_bits_keep_every_sum_in_int64():

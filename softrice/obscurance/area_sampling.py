@@ -72,11 +72,16 @@ peak magnitude is below ``2^F``, ``F = fixed_point_bits(H, W)`` (41 at 1280 x 72
 rounded to an integer; sums and box differences of integers are exact, and ``F`` is small
 enough that no sum leaves int64. Each rectangle's deviation from the pixel is again exact
 (0 on a flat footprint) and rounded to float64 once, so a mean is off by at most half a step,
-``2^-(F+1)`` of the channel's peak, plus float64 rounding (a test holds the means to that
-against exact rational box means at odd sizes). Half the table's bytes of the double-double
-pair, and integer adds: the box lookups, which are bound by reading 16 table entries per
-pixel, take about half the time. Area sampling keeps double-double: its ``z^2`` channel in
-metres needs ~1e-12 of its peak.
+``2^(e-F-1)`` for a peak below ``2^e``, i.e. at most ``2^-F`` of the channel's peak
+(``2^-41`` at 1280 x 720; a peak of exactly 1 has ``e = 1``), plus float64 rounding (tests
+hold the means to that against exact rational box means at odd sizes, and a texel read alone
+to half a step exactly). A channel whose peak is below ``2^(F - 1023)``, whose scale would
+leave float64, is summed in double-double. Half the table's bytes of the double-double pair,
+and integer adds: the box lookups, which are bound by reading 16 table entries per pixel,
+take about half the time (``python benchmarks/mbvo_sums.py``). Area sampling keeps
+double-double: its ``z^2`` channel in square metres spans a far wider range than MBVO's
+channels in [0, 1], and a step of its peak would swamp the variance of a nearly flat
+footprint far away (the test of 1e-4 m bumps at 100 m above).
 
 ``"mip"`` (the seed's method): one trilinear lookup in the channels' box mip pyramid
 (``softrice.shadows.filtering.generate_mipmaps``, stored in ``dtype``; Williams, "Pyramidal
@@ -499,23 +504,30 @@ def fixed_point_bits(height: int, width: int) -> int:
     """
     validation.integer(height, "height", 1)
     validation.integer(width, "width", 1)
-    return min(52, 61 - (int(height) * int(width)).bit_length())
+    bits = min(52, 61 - (int(height) * int(width)).bit_length())
+    if bits < 1:
+        raise ValueError(
+            f"height * width must be below 2^60 texels for int64 tables, got {height} x {width}"
+        )
+    return bits
 
 
-def fixed_point_scales(channels: np.ndarray) -> np.ndarray:
+def fixed_point_scales(channels: ArrayLike) -> np.ndarray:
     """The power of two each channel is multiplied by before it is rounded to an integer.
 
     Parameters
     ----------
-    channels : numpy.ndarray
-        (H, W, C) finite values.
+    channels : array_like
+        (H, W, C) finite real values.
 
     Returns
     -------
     numpy.ndarray
         (C,) float64 ``2^(F - e_c)``, ``2^e_c`` the smallest power of two above channel
         ``c``'s largest magnitude and ``F = fixed_point_bits(H, W)``: ``x * scale`` is exact
-        and below ``2^F`` in magnitude; an all-zero channel gets ``2^F``.
+        and below ``2^F`` in magnitude; an all-zero channel gets ``2^F``. A channel whose
+        peak is below ``2^(F - 1023)`` would need a scale above float64's range: it gets
+        ``inf`` here, and ``box_means(..., sums="fixed")`` sums it in double-double.
 
     Examples
     --------
@@ -524,8 +536,12 @@ def fixed_point_scales(channels: np.ndarray) -> np.ndarray:
     >>> np.log2(fixed_point_scales(ch)).tolist()  # F = 52 for 3 x 5
     [51.0, 52.0, 50.0]
     """
-    h, w, _ = channels.shape
-    return _scales_of_peaks(np.abs(channels).max(axis=(0, 1)), h, w)
+    ch = validation.shaped(validation.real_array(channels, "channels"), "channels", "(H, W, C)")
+    if not np.isfinite(ch).all():
+        raise ValueError("channels must be finite (H, W, C) values, got NaN or infinity")
+    h, w, _ = ch.shape
+    with np.errstate(over="ignore"):
+        return _scales_of_peaks(np.abs(ch).max(axis=(0, 1)), h, w)
 
 
 def _scales_of_peaks(peak: np.ndarray, height: int, width: int) -> np.ndarray:
@@ -537,20 +553,47 @@ def _scales_of_peaks(peak: np.ndarray, height: int, width: int) -> np.ndarray:
 def _fixed_box_means(channels: np.ndarray, half_width: np.ndarray, peak: np.ndarray) -> np.ndarray:
     """``box_means(channels, half_width, sums="fixed")`` without the input checks, for
     callers that built the channels themselves: (H, W, C) finite float64, C-contiguous;
-    ``peak`` (C,) their largest magnitudes (``np.abs(channels).max(axis=(0, 1))``)."""
+    ``peak`` (C,) their largest magnitudes (``np.abs(channels).max(axis=(0, 1))``).
+    Channels too small for a float64 scale (``fixed_point_scales``) are summed in
+    double-double instead."""
     h, w, n_ch = channels.shape
-    scale = _scales_of_peaks(np.asarray(peak, np.float64), h, w)
+    with np.errstate(over="ignore"):
+        scale = _scales_of_peaks(np.asarray(peak, np.float64), h, w)
+    tiny = np.isinf(scale)
+    scale[tiny] = 1.0  # placeholder: those channels are replaced below
     table = np.zeros((h + 1, w + 1, n_ch), np.int64)
     out = np.empty(channels.shape)
     _fixed_sat_kernel(channels, scale, table)
     _fixed_box_kernel(channels, scale, table, half_width, out)
+    if tiny.any():
+        out[..., tiny] = _double_double_box_means(
+            np.ascontiguousarray(channels[..., tiny]), half_width
+        )
+    return out
+
+
+def _double_double_box_means(channels: np.ndarray, half_width: np.ndarray) -> np.ndarray:
+    """``box_means(channels, half_width)`` without the input checks (as above)."""
+    h, w, n_ch = channels.shape
+    out = np.empty(channels.shape)
+    hi = np.zeros((h + 1, w + 1, n_ch))
+    lo = np.zeros((h + 1, w + 1, n_ch))
+    _sat_kernel(channels, hi, lo)
+    _box_kernel(channels, hi, lo, half_width, out)
     return out
 
 
 @njit(cache=True, inline="always")
 def _to_fixed(x, scale):
-    """``x * scale`` (exact: a power of two) rounded to the nearest integer, halves up."""
-    return np.int64(math.floor(x * scale + 0.5))
+    """``x * scale`` (exact: a power of two) rounded to the nearest integer, halves up.
+
+    ``y - floor(y)`` is exact, so the comparison with 1/2 is too (``floor(y + 1/2)`` is
+    not: ``y + 1/2`` rounds 0.49999999999999994 up to 1)."""
+    y = x * scale
+    r = math.floor(y)
+    if y - r >= 0.5:
+        r += 1
+    return np.int64(r)
 
 
 @njit(cache=True, parallel=True)
@@ -640,8 +683,9 @@ def box_means(
         ``"double-double"``: float64 channels summed in double-double (~106 bits, exact
         to the float64 rounding of each deviation). ``"fixed"``: each channel rounded to
         ``fixed_point_bits(H, W)`` bits below its largest magnitude (41 at 1280 x 720) and
-        summed exactly in int64, faster; each mean is within ``2^-(F+1)`` of the largest
-        magnitude (plus float64 rounding) of the exact mean (module docstring).
+        summed exactly in int64, faster; each mean is within half a step, at most ``2^-F``
+        of the largest magnitude (plus float64 rounding), of the exact mean (module
+        docstring).
 
     Returns
     -------
@@ -675,13 +719,7 @@ def box_means(
         raise ValueError("channels must be finite (store empty texels as coverage 0)")
     if sums == "fixed":
         return _fixed_box_means(ch, a, np.abs(ch).max(axis=(0, 1)))
-    h, w, n_ch = ch.shape
-    out = np.empty(ch.shape)
-    hi = np.zeros((h + 1, w + 1, n_ch))
-    lo = np.zeros((h + 1, w + 1, n_ch))
-    _sat_kernel(ch, hi, lo)
-    _box_kernel(ch, hi, lo, a, out)
-    return out
+    return _double_double_box_means(ch, a)
 
 
 # --------------------------------------------------------------------------- shared entry
