@@ -356,11 +356,13 @@ def test_docstring_examples():
 # --------------------------------------------------------------------------- fixed-point sums
 
 
-# The int64 fixed-point tables round each channel to within 2^-42 (at 720p; finer at
-# these sizes) instead of keeping ~106 bits. Measured on the sushi bar at 1280 x 720 (python
-# benchmarks/mbvo_sums.py): float64 MBVO moves by at most 1.6e-4 (99.99 % of pixels below
-# 4.5e-5), float32 MBVO not at all. Stated bound: 1e-3, a quarter of an 8-bit level.
-SUMS_BOUND = 1e-3
+# The int64 fixed-point tables round each channel to within 2^-41 of its peak (at 720p;
+# finer at these sizes) instead of keeping ~106 bits. Measured on the sushi bar at
+# 1280 x 720 (python benchmarks/mbvo_sums.py): float64 MBVO moves by at most 1.6e-4 (99.99 %
+# of pixels below 4.5e-5), float32 MBVO not at all. On this test's inputs float64 MBVO moves
+# by at most 3.0e-8 (0 in float32); 8 fewer fractional bits move it by 8.9e-7, 15 fewer by
+# 9.3e-4, so SUMS_BOUND = 1e-7 fails both.
+SUMS_BOUND = 1e-7
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
@@ -375,7 +377,10 @@ def test_fixed_sums_stay_within_the_bound_of_double_double(floor_case, dtype, ra
         fixed = M.mbvo(depth, radius, FOV, ramp=ramp, dtype=dtype, sums="fixed")
         dd = M.mbvo(depth, radius, FOV, ramp=ramp, dtype=dtype, sums="double-double")
         np.testing.assert_array_equal(np.isnan(fixed), np.isnan(depth))
-        assert np.nanmax(np.abs(fixed - dd)) <= SUMS_BOUND
+        if dtype == np.float32:  # float32 MBVO does not move at all
+            np.testing.assert_array_equal(fixed, dd)
+        else:
+            assert np.nanmax(np.abs(fixed - dd)) <= SUMS_BOUND
 
 
 def test_fixed_sums_are_the_default_and_double_double_is_available():

@@ -27,8 +27,9 @@ Steps per pixel:
    means of ``(c, c u, c u^2, c u^3, c u^4)`` over the footprint, as area sampling's
    (``area_sampling.footprint_means``: by default the exact mean over a square centred on the
    pixel from int64 fixed-point summed-area tables, ``footprint="sat"``, ``sums="fixed"``
-   (each channel rounded to within ``2^-42`` at 1280 x 720: MBVO moves by at most 1.6e-4 from
-   double-double tables on the sushi bar, ``sums="double-double"``), or a trilinear mipmap
+   (each channel rounded to within ``2^-41`` of its peak at 1280 x 720: MBVO moves by at
+   most 1.6e-4 from double-double tables on the sushi bar, ``sums="double-double"``,
+   ``python benchmarks/mbvo_sums.py``), or a trilinear mipmap
    lookup, ``"mip"``; ``c`` = coverage, empty texels are depth +inf, a point mass behind
    every chord, hence the factor ``coverage``).
 3. ``msm.canonical_representation(b, u_pin, alpha)`` (biased as MSM does) gives supports
@@ -209,7 +210,7 @@ def footprint_moments(
         16-bit moment texture would hold them.
     sums : {"fixed", "double-double"}
         How the ``"sat"`` tables sum (``area_sampling.box_means``): int64 fixed point
-        (default, faster; the channels lie in [0, 1], to within ``2^-42`` at 1280 x 720)
+        (default, faster; the channels lie in [0, 1], to within ``2^-41`` at 1280 x 720)
         or double-double.
 
     Returns
