@@ -125,11 +125,12 @@ def _to_rgb_float(image: ArrayLike, name: str) -> np.ndarray:
 
 
 #: zlib level of every PNG: 3 is ~2x faster than zlib's default 6 for ~30 % larger files
-#: (``python benchmarks/startup.py --only-extras --png``); the same image gives the same bytes.
+#: (``python benchmarks/startup.py --only-extras --png``); with one zlib build the same image
+#: gives the same bytes (another zlib version may compress differently).
 PNG_COMPRESS_LEVEL = 3
 
 #: Elements :func:`_encode_float` and :func:`depth_to_grey` convert at a time: a float64
-#: scratch of 512 kB, which stays in the L2 cache of a core (faster than larger blocks).
+#: scratch of 512 kB whatever the image's size.
 _ENCODE_BLOCK = 1 << 16
 
 
@@ -313,8 +314,8 @@ def write_png(path: str | os.PathLike[str], image: ArrayLike, *, mkdir: bool = F
         )
     if np.issubdtype(a.dtype, np.floating):
         data = _encode_float(a)
-    elif a.dtype in (np.uint8, np.uint16):
-        data = np.ascontiguousarray(a)
+    elif a.dtype.kind == "u" and a.dtype.itemsize in (1, 2):  # uint16 of either byte order
+        data = np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("="))
     else:
         raise ValueError(
             f"image dtype must be float (values in [0, 1]), uint8 or uint16, got {a.dtype}; "
@@ -443,7 +444,7 @@ def _normalise(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
 def _paint(rgb: np.ndarray, empty: np.ndarray, background: ArrayLike, name: str) -> np.ndarray:
     rgb = np.asarray(rgb, dtype=np.float32)
     colour = _as_colour(background, name).astype(np.float32)
-    for c in range(3):  # a channel at a time: much faster than broadcasting the mask
+    for c in range(3):  # a channel at a time: no (H, W, 3) copy of the mask
         np.copyto(rgb[..., c], colour[c], where=empty)
     return rgb
 
@@ -520,7 +521,7 @@ def depth_to_grey(
             t = _normalise(np.where(ok, flat[b], lo).astype(np.float64), lo, hi)
         np.subtract(1.0, t, out=t)
         np.logical_not(ok, out=ok)
-        for c in range(3):  # a channel at a time: much faster than broadcasting to (n, 3)
+        for c in range(3):  # a channel at a time: no (n, 3) temporaries
             rgb[b, c] = t
             np.copyto(rgb[b, c], colour[c], where=ok)
     return rgb.reshape(a.shape + (3,))

@@ -40,6 +40,15 @@ def test_png_round_trip_uint16_grey_exact(tmp_path):
     np.testing.assert_array_equal(b, a)
 
 
+@pytest.mark.parametrize("order", [">", "<"])
+def test_png_uint16_of_either_byte_order_writes_the_same_file(tmp_path, order):
+    a = _rng(3).integers(0, 65536, size=(5, 7), dtype=np.uint16)  # grey: Pillow reads 16 bits
+    swapped = a.astype(a.dtype.newbyteorder(order))
+    out = im.write_png(tmp_path / "s.png", swapped)
+    np.testing.assert_array_equal(iio.imread(out), a)
+    assert out.read_bytes() == im.write_png(tmp_path / "n.png", a).read_bytes()
+
+
 def _decode_png(raw: bytes) -> np.ndarray:
     """Minimal decoder for the PNGs write_png produces (8 or 16 bit, filters None and Up)."""
     assert raw[:8] == b"\x89PNG\r\n\x1a\n"
