@@ -704,7 +704,10 @@ def main(argv: list[str] | None = None) -> int:
     softrice.tools.cli``) it ends with :func:`gc.freeze`: the process exits next, and the
     interpreter's last garbage collections would walk every object Numba and llvmlite made
     for nothing (~0.3-0.7 s of a cached render's exit: ``python benchmarks/startup.py
-    --only-extras --exit``). Objects are still freed and ``atexit`` handlers still run.
+    --only-extras --exit``). ``atexit`` handlers still run and objects without reference
+    cycles are still freed by reference counting, but garbage in reference cycles is then
+    never collected: its ``__del__`` methods and weakref callbacks do not run. The PNGs
+    are written and closed before (``images.atomic_write``), so none waits on a finaliser.
     """
     status = run(sys.argv[1:] if argv is None else argv)
     if argv is None:
