@@ -2,8 +2,10 @@
 
 The other raster tests check the rules against references; these pin the bits themselves,
 so that a change to the kernels (fusing, splitting, serial or parallel loops, SIMD paths)
-that should not change the output provably does not. The hashes were recorded with
-softrice's rasterizer at commit f45ef90 (before its compile-time work). The inputs are
+that should not change the output provably does not. They are regression pins, recorded
+from softrice's rasterizer at commit f45ef90, not references: the independent references
+of the rules (exact coverage, depths, barycentrics, clipping) are in tests/test_raster.py.
+Each pin is checked with 1 and 2 threads. The inputs are
 dyadic numbers drawn from NumPy's PCG64 stream (integers, exact in float64 and stable across
 NumPy versions), so no BLAS or libm rounding enters them.
 """
@@ -74,10 +76,11 @@ DEPTH_ONLY = {  # the same cases: depth alone, ids without barycentrics, coverag
 
 
 @pytest.mark.parametrize("case", list(DEPTH_ONLY))
-def test_depth_only_ids_only_and_coverage_bits_are_pinned(case):
+@pytest.mark.parametrize("threads", _threads())
+def test_depth_only_ids_only_and_coverage_bits_are_pinned(case, threads):
     seed, n, w, h, samples, cull = case
     clip, faces = triangle_soup(seed, n)
-    kw = {"samples": samples, "cull": cull}
+    kw = {"samples": samples, "cull": cull, "threads": threads}
     depth = rasterize(clip, faces, w, h, bary=False, ids=False, **kw)
     ids = rasterize(clip, faces, w, h, bary=False, **kw)
     count = coverage_count(clip, faces, w, h, **kw)
