@@ -31,6 +31,7 @@ DEFAULT_LIGHT_DIRECTION = (-0.4, -1.0, -0.3)
 MAX_ANGULAR_DIAMETER = 180.0  # degrees: the sun's disk must be smaller than a hemisphere
 
 _UP_FALLBACK = np.array([0.0, 1.0, 0.0])
+_BLOCK = 1 << 15  # faces per block of face_normals' temporaries
 
 
 # ---------------------------------------------------------------------------------------------
@@ -63,8 +64,8 @@ def _color(value: ArrayLike, name: str, upper: float | None) -> tuple[float, flo
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
-def _positions(value: ArrayLike) -> np.ndarray:
-    p = validation.array(value, "positions", np.float64, "(N, 3)")
+def _positions(value: ArrayLike, copy: bool = True) -> np.ndarray:
+    p = validation.array(value, "positions", np.float64, "(N, 3)") if copy else value
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"positions must have shape (N, 3), got shape {p.shape}")
     if not np.all(np.isfinite(p)):
@@ -72,7 +73,7 @@ def _positions(value: ArrayLike) -> np.ndarray:
     return _readonly(p)
 
 
-def _faces(value: ArrayLike, n_vertices: int) -> np.ndarray:
+def _faces(value: ArrayLike, n_vertices: int, copy: bool = True) -> np.ndarray:
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError) as e:
@@ -84,7 +85,7 @@ def _faces(value: ArrayLike, n_vertices: int) -> np.ndarray:
         integral = bool(np.all(np.isfinite(raw)) and np.all(raw == np.round(raw)))
     if not integral or raw.dtype == bool:
         raise ValueError(f"faces must hold integer vertex indices, got dtype {raw.dtype}")
-    f = raw.astype(np.int64)
+    f = raw.astype(np.int64, copy=copy)
     if f.size and (f.min() < 0 or f.max() >= n_vertices):
         bad = int(f.min()) if f.min() < 0 else int(f.max())
         raise ValueError(
@@ -94,8 +95,8 @@ def _faces(value: ArrayLike, n_vertices: int) -> np.ndarray:
     return _readonly(f)
 
 
-def _normals(value: ArrayLike, n_vertices: int) -> np.ndarray:
-    n = validation.array(value, "normals", np.float64, f"({n_vertices}, 3)")
+def _normals(value: ArrayLike, n_vertices: int, copy: bool = True) -> np.ndarray:
+    n = validation.array(value, "normals", np.float64, f"({n_vertices}, 3)") if copy else value
     if n.shape != (n_vertices, 3):
         raise ValueError(
             f"normals must have shape ({n_vertices}, 3), one per position, got {n.shape}"
@@ -103,7 +104,7 @@ def _normals(value: ArrayLike, n_vertices: int) -> np.ndarray:
     length = np.linalg.norm(n, axis=1)
     if not np.all(np.isfinite(length)) or np.any(length < 1e-12):
         raise ValueError("normals must be finite and non-zero (they are normalised)")
-    return _readonly(n / length[:, None])
+    return _readonly(np.divide(n, length[:, None], out=None if copy else n))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -125,8 +126,12 @@ def face_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
     Zero-area triangles get +y.
     """
-    a, b, c = (positions[faces[:, k]] for k in range(3))
-    return _normalize_rows(np.cross(b - a, c - a))
+    out = np.empty((len(faces), 3))
+    for start in range(0, len(faces), _BLOCK):  # in blocks: small temporaries, same rows
+        block = faces[start : start + _BLOCK]
+        a, b, c = (positions[block[:, k]] for k in range(3))
+        out[start : start + _BLOCK] = _normalize_rows(np.cross(b - a, c - a))
+    return out
 
 
 def area_weighted_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -200,7 +205,9 @@ def _affine(matrix: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
 class Mesh:
     """An indexed triangle mesh with one albedo.
 
-    ``positions`` (N, 3) float64 and ``faces`` (M, 3) int64 are validated copies, read-only.
+    ``positions`` (N, 3) float64 and ``faces`` (M, 3) int64 are validated copies, read-only
+    (the batcher's meshes hold read-only views into one buffer instead, see
+    :meth:`~softrice.scenes.batching.MaterialBatcher.meshes`).
     ``normals`` (N, 3) are optional unit vertex normals for smooth shading; ``None`` means flat
     shading with the face normals. Faces wind counter-clockwise seen from outside.
     """
@@ -212,14 +219,40 @@ class Mesh:
     name: str = ""
 
     def __post_init__(self) -> None:
-        p = _positions(self.positions)
+        self._validate(copy=True)
+
+    def _validate(self, copy: bool) -> None:
+        """Check the fields and make the arrays read-only copies (views when not ``copy``)."""
+        p = _positions(self.positions, copy)
         object.__setattr__(self, "positions", p)
-        object.__setattr__(self, "faces", _faces(self.faces, len(p)))
+        object.__setattr__(self, "faces", _faces(self.faces, len(p), copy))
         object.__setattr__(self, "albedo", _color(self.albedo, "albedo", upper=1.0))
         if self.normals is not None:
-            object.__setattr__(self, "normals", _normals(self.normals, len(p)))
+            object.__setattr__(self, "normals", _normals(self.normals, len(p), copy))
         if not isinstance(self.name, str):
             raise ValueError(f"name must be a string, got {self.name!r}")
+
+    @classmethod
+    def _adopt(
+        cls,
+        positions: np.ndarray,
+        faces: np.ndarray,
+        albedo: ArrayLike,
+        normals: np.ndarray | None,
+        name: str,
+    ) -> Mesh:
+        """A mesh that owns fresh float64 ``positions``/``normals`` and int64 ``faces``.
+
+        The same checks as the constructor, without its copies: the arrays (which may be
+        views into one buffer of several meshes, see :func:`merge_meshes`) become read-only
+        and the normals are normalised in place. Only for arrays nobody else writes.
+        """
+        mesh = cls.__new__(cls)
+        fields = {"positions": positions, "faces": faces, "albedo": albedo, "normals": normals}
+        for key, value in {**fields, "name": name}.items():
+            object.__setattr__(mesh, key, value)
+        mesh._validate(copy=False)
+        return mesh
 
     @property
     def smooth(self) -> bool:
@@ -397,13 +430,21 @@ class MergedGeometry:
 
 
 def merge_meshes(meshes: Sequence[Mesh]) -> MergedGeometry:
-    """Concatenate meshes into one :class:`MergedGeometry` (faces re-indexed)."""
+    """Concatenate meshes into one :class:`MergedGeometry` (faces re-indexed).
+
+    Meshes whose arrays lie back to back in one read-only buffer (as
+    :class:`~softrice.scenes.batching.MaterialBatcher` makes them) share it with the merged
+    geometry instead of being copied.
+    """
     counts = np.array([len(m.positions) for m in meshes], dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
     face_counts = [len(m.faces) for m in meshes]
-    positions = np.concatenate([m.positions for m in meshes]).reshape(-1, 3)
-    faces = np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)])
-    faces = faces.reshape(-1, 3).astype(np.int64)
+    positions = _joined([m.positions for m in meshes])
+    faces = np.empty((sum(face_counts), 3), dtype=np.int64)
+    start = 0
+    for m, o in zip(meshes, offsets, strict=True):
+        np.add(m.faces, o, out=faces[start : start + len(m.faces)])
+        start += len(m.faces)
     vertex_normals = [
         m.normals if m.normals is not None else area_weighted_normals(m.positions, m.faces)
         for m in meshes
@@ -414,10 +455,32 @@ def merge_meshes(meshes: Sequence[Mesh]) -> MergedGeometry:
         "face_mesh": np.repeat(np.arange(len(meshes), dtype=np.int32), face_counts),
         "albedo": np.array([m.albedo for m in meshes], dtype=np.float32).reshape(-1, 3),
         "face_normals": face_normals(positions, faces),
-        "vertex_normals": np.concatenate(vertex_normals).reshape(-1, 3),
+        "vertex_normals": _joined(vertex_normals),
         "smooth": np.repeat(np.array([m.smooth for m in meshes], dtype=bool), face_counts),
     }
     return MergedGeometry(**{k: _readonly(np.ascontiguousarray(v)) for k, v in fields.items()})
+
+
+def _joined(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """``np.concatenate(arrays)`` as (-1, 3); their buffer itself when they tile a read-only one.
+
+    Sharing is safe only for a base nobody can write, so a writable base is always copied.
+    """
+    base = arrays[0].base
+    address = base.ctypes.data if isinstance(base, np.ndarray) else None
+    for a in arrays:
+        if a.base is not base or a.ctypes.data != address or not a.flags.c_contiguous:
+            break
+        address += a.nbytes
+    else:
+        if (
+            not base.flags.writeable
+            and base.flags.c_contiguous
+            and base.dtype == arrays[0].dtype
+            and address == base.ctypes.data + base.nbytes
+        ):
+            return base.reshape(-1, 3)
+    return np.concatenate(arrays).reshape(-1, 3)
 
 
 @dataclass(frozen=True, eq=False)

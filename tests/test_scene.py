@@ -18,11 +18,13 @@ import softrice.scene
 import softrice.scenes.files
 from softrice import transforms
 from softrice.scene import (
+    DEFAULT_ALBEDO,
     Camera,
     DirectionalLight,
     Mesh,
     Scene,
     area_weighted_normals,
+    default_light,
     face_normals,
     framing_camera,
     load_scene,
@@ -812,3 +814,36 @@ def test_extra_meshes_load_with_their_published_counts(name):
     if name in expected:
         assert directed_edges_pair_up(mesh.positions, mesh.faces)
         assert euler_characteristic(mesh.faces) == expected[name]
+
+
+def test_a_mesh_given_twice_merges_as_two_copies():
+    tetra = Mesh(TETRA_P, TETRA_F)
+    m = Scene([tetra, tetra], Camera.look_at((0, 0, 5), (0, 0, 0)), default_light()).merged()
+    np.testing.assert_array_equal(m.positions, np.vstack([TETRA_P, TETRA_P]))
+    np.testing.assert_array_equal(m.faces, np.vstack([TETRA_F, np.asarray(TETRA_F) + 4]))
+    assert not np.shares_memory(m.positions, tetra.positions)
+
+
+def test_merging_copies_meshes_that_share_a_writable_buffer():
+    # views into one writable buffer, back to back: merging must not hand out that buffer
+    buffer = np.vstack([TETRA_P, TETRA_P + 2.0])
+    meshes = [Mesh._adopt(buffer[k * 4 : k * 4 + 4], np.array(TETRA_F), DEFAULT_ALBEDO,
+                          None, "") for k in range(2)]  # fmt: skip
+    assert buffer.flags.writeable
+    m = softrice.scene.merge_meshes(meshes)
+    assert not np.shares_memory(m.positions, buffer)
+    np.testing.assert_array_equal(m.positions, np.vstack([TETRA_P, TETRA_P + 2.0]))
+
+
+@pytest.mark.parametrize("n_faces", [1, 3, (1 << 15) + 7])
+def test_face_normals_in_blocks_equal_the_whole_array_formula(n_faces):
+    rng = np.random.default_rng(n_faces)
+    positions = rng.normal(size=(n_faces + 5, 3))
+    faces = rng.integers(0, len(positions), size=(n_faces, 3))
+    faces[0] = [1, 1, 2]  # a degenerate face: +y
+    a, b, c = (positions[faces[:, k]] for k in range(3))
+    cross = np.cross(b - a, c - a)
+    length = np.linalg.norm(cross, axis=1)
+    expected = np.where(length[:, None] > 0.0, cross / np.where(length > 0, length, 1)[:, None],
+                        [0.0, 1.0, 0.0])  # fmt: skip
+    assert face_normals(positions, faces).tobytes() == expected.tobytes()

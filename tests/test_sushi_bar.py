@@ -188,3 +188,37 @@ def test_every_seed_sets_the_diners_place(seed):
         assert np.linalg.norm(mesh_named(scene, name).positions - eye, axis=1).min() < 1.0, name
     plates = [m for m in scene.meshes if m.name.startswith("plate_")]
     assert min(np.linalg.norm(m.positions - eye, axis=1).min() for m in plates) < 0.8
+
+
+def test_batched_meshes_are_views_of_the_merged_arrays():
+    scene = sushi_bar(length=10.0)
+    merged = scene.merged()
+    start = 0
+    for mesh in scene.meshes:
+        stop = start + len(mesh.positions)
+        assert np.shares_memory(mesh.positions, merged.positions), mesh.name
+        np.testing.assert_array_equal(merged.positions[start:stop], mesh.positions)
+        np.testing.assert_array_equal(merged.vertex_normals[start:stop], mesh.normals)
+        for a in (mesh.positions, mesh.faces, mesh.normals):
+            assert not a.flags.writeable, mesh.name
+        start = stop
+    assert start == len(merged.positions)
+    assert not merged.positions.flags.writeable and not merged.positions.base.flags.writeable
+
+
+def test_batcher_meshes_again_and_after_more_copies():
+    matrices = poses([[0, 0, 0], [3, 0, 0]])
+    batch = MaterialBatcher()
+    batch.add("clay", (0.6, 0.4, 0.3), prim.box(1.0), matrices)
+    first = batch.meshes()
+    assert [m.positions.tobytes() for m in batch.meshes()] == [first[0].positions.tobytes()]
+    batch.add("clay", (0.6, 0.4, 0.3), prim.box(1.0), poses([[9, 0, 0]]))
+    batch.add("wood", (0.5, 0.3, 0.1), prim.box(1.0), matrices[:1])
+    clay, wood = batch.meshes()
+    box = prim.box(1.0)
+    n = len(box.positions)
+    expected = np.vstack([box.positions + [x, 0, 0] for x in (0, 3, 9)])
+    np.testing.assert_array_equal(clay.positions, expected)
+    np.testing.assert_array_equal(clay.faces, np.vstack([box.faces + k * n for k in range(3)]))
+    np.testing.assert_array_equal(wood.positions, box.positions)
+    np.testing.assert_array_equal(first[0].positions, expected[: 2 * n])  # still intact

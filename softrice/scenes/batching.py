@@ -81,6 +81,7 @@ class MaterialBatcher:
     def __init__(self) -> None:
         self._albedo: dict[str, tuple[float, float, float]] = {}
         self._parts: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+        self._meshes: list[Mesh] | None = None  # meshes() since the last add()
 
     def add(
         self,
@@ -132,12 +133,18 @@ class MaterialBatcher:
         mirrored = np.linalg.det(linear) < 0.0
         faces = np.where(mirrored[:, None, None], template.faces[:, ::-1], template.faces)
         faces = faces + (n * np.arange(len(m)))[:, None, None]
+        self._meshes = None
         self._parts.setdefault(material, []).append(
             (positions.reshape(-1, 3), faces.reshape(-1, 3), normals.reshape(-1, 3))
         )
 
     def meshes(self) -> list[Mesh]:
         """One smooth-shaded mesh per material, in the order materials were first used.
+
+        The meshes' arrays are views into one positions and one normals buffer, which
+        :func:`~softrice.scene.merge_meshes` then shares instead of copying; each copy placed
+        by :meth:`add` is freed once it is in the buffer (the material keeps its mesh's
+        arrays as its one part), so the scene is never held twice.
 
         Returns
         -------
@@ -153,16 +160,28 @@ class MaterialBatcher:
         >>> [m.name for m in batch.meshes()]
         ['steel', 'wood']
         """
-        out = []
+        if self._meshes is None:
+            self._meshes = self._emit()
+        return list(self._meshes)
+
+    def _emit(self) -> list[Mesh]:
+        n_vertices = sum(len(p) for parts in self._parts.values() for p, _, _ in parts)
+        positions, normals = np.empty((n_vertices, 3)), np.empty((n_vertices, 3))
+        out, start = [], 0
         for material, parts in self._parts.items():
-            offsets = np.cumsum([0] + [len(p) for p, _, _ in parts[:-1]])
-            out.append(
-                Mesh(
-                    np.concatenate([p for p, _, _ in parts]),
-                    np.concatenate([f + o for (_, f, _), o in zip(parts, offsets, strict=True)]),
-                    albedo=self._albedo[material],
-                    normals=np.concatenate([nrm for _, _, nrm in parts]),
-                    name=material,
-                )
-            )
+            stop = start + sum(len(p) for p, _, _ in parts)
+            faces = np.empty((sum(len(f) for _, f, _ in parts), 3), dtype=np.int64)
+            vertex, face = start, 0
+            while parts:  # free each copy once it is in the buffers
+                p, f, nrm = parts.pop(0)
+                positions[vertex : vertex + len(p)] = p
+                normals[vertex : vertex + len(p)] = nrm
+                np.add(f, vertex - start, out=faces[face : face + len(f)])
+                vertex, face = vertex + len(p), face + len(f)
+            parts.append((positions[start:stop], faces, normals[start:stop]))
+            mesh = Mesh._adopt(*parts[0][:2], self._albedo[material], parts[0][2], material)
+            out.append(mesh)
+            start = stop
+        positions.setflags(write=False)
+        normals.setflags(write=False)
         return out
