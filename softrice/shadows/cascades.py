@@ -475,8 +475,13 @@ def triangle_boxes(points_light: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     >>> [a.tolist() for a in triangle_boxes(points, np.array([[0, 1, 2]]))]
     [[[0.0, 0.0, -1.0]], [[2.0, 3.0, 0.0]]]
     """
-    a, b, c = (points_light[faces[:, k]] for k in range(3))  # (M, 3) corners each
-    return np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+    lo = points_light[faces[:, 0]]  # (M, 3): the first corners, then min/max with the others
+    hi = lo.copy()
+    for k in (1, 2):  # one corner array at a time: a third of the temporaries of all three
+        corner = points_light[faces[:, k]]
+        np.minimum(lo, corner, out=lo)
+        np.maximum(hi, corner, out=hi)
+    return lo, hi
 
 
 def caster_vertices(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
