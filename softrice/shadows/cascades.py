@@ -846,8 +846,7 @@ def build_cascades(
         basis = light_basis(scene.light.direction, camera.forward, camera.up)
     shear = shear_matrix(basis) if partition == "sheared-sdsm" else None
     view = light_view_matrix(basis, shear)
-    points = _apply(view, geometry.positions)
-    tri_lo, tri_hi = triangle_boxes(points, geometry.faces)
+    tri_lo, tri_hi = triangle_boxes(_apply(view, geometry.positions), geometry.faces)
     split_depths = _splits(partition, camera, gbuffer.view_depth, cascades, lam, splits, balance)
     timings["fit"] = time.perf_counter() - t
     if split_depths is None:
