@@ -384,6 +384,8 @@ def render(
         msaa = rasterize(clip, geometry.faces, width, height, samples=samples, bary=False,
                          threads=r.threads)  # fmt: skip
         timings["raster_msaa"] = time.perf_counter() - t
+    else:
+        clip = None  # only the antialiasing reads it again: free it for the later stages
 
     t = time.perf_counter()
     progress("gbuffer")
