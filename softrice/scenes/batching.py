@@ -144,7 +144,7 @@ class MaterialBatcher:
         The meshes' arrays are views into one positions and one normals buffer, which
         :func:`~softrice.scene.merge_meshes` then shares instead of copying; each copy placed
         by :meth:`add` is freed once it is in the buffer (the material keeps its mesh's
-        arrays as its one part), so the scene is never held twice.
+        arrays as its one part), so the copies and the buffers are not all held at once.
 
         Returns
         -------
