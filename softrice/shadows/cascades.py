@@ -475,8 +475,13 @@ def triangle_boxes(points_light: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     >>> [a.tolist() for a in triangle_boxes(points, np.array([[0, 1, 2]]))]
     [[[0.0, 0.0, -1.0]], [[2.0, 3.0, 0.0]]]
     """
-    a, b, c = (points_light[faces[:, k]] for k in range(3))  # (M, 3) corners each
-    return np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+    lo = points_light[faces[:, 0]]  # (M, 3): the first corners, then min/max with the others
+    hi = lo.copy()
+    for k in (1, 2):  # one corner array at a time: a third of the temporaries of all three
+        corner = points_light[faces[:, k]]
+        np.minimum(lo, corner, out=lo)
+        np.maximum(hi, corner, out=hi)
+    return lo, hi
 
 
 def caster_vertices(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
@@ -841,8 +846,7 @@ def build_cascades(
         basis = light_basis(scene.light.direction, camera.forward, camera.up)
     shear = shear_matrix(basis) if partition == "sheared-sdsm" else None
     view = light_view_matrix(basis, shear)
-    points = _apply(view, geometry.positions)
-    tri_lo, tri_hi = triangle_boxes(points, geometry.faces)
+    tri_lo, tri_hi = triangle_boxes(_apply(view, geometry.positions), geometry.faces)
     split_depths = _splits(partition, camera, gbuffer.view_depth, cascades, lam, splits, balance)
     timings["fit"] = time.perf_counter() - t
     if split_depths is None:
