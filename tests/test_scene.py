@@ -847,16 +847,3 @@ def test_face_normals_in_blocks_equal_the_whole_array_formula(n_faces):
     expected = np.where(length[:, None] > 0.0, cross / np.where(length > 0, length, 1)[:, None],
                         [0.0, 1.0, 0.0])  # fmt: skip
     assert face_normals(positions, faces).tobytes() == expected.tobytes()
-
-
-@pytest.mark.parametrize("subdivisions", [0, 1, 2, 5])
-def test_sphere_is_trimesh_s_icosphere_bit_for_bit(subdivisions):
-    trimesh = pytest.importorskip("trimesh")
-    ico = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
-    unit = np.asarray(ico.vertices) / np.linalg.norm(ico.vertices, axis=1, keepdims=True)
-    expected = Mesh(0.37 * unit, ico.faces, normals=unit)  # what sphere() was through trimesh
-    mesh = prim.sphere(0.37, subdivisions)
-    assert mesh.positions.tobytes() == expected.positions.tobytes()
-    assert mesh.normals.tobytes() == expected.normals.tobytes()
-    np.testing.assert_array_equal(mesh.faces, ico.faces)
-    assert len(mesh.faces) == 20 * 4**subdivisions

@@ -250,49 +250,12 @@ def sphere(
     """
     r = validation.positive(radius, "radius")
     s = _count(subdivisions, "subdivisions", 0, maximum=7)
-    vertices, faces = _onto_unit_sphere(_ICOSAHEDRON_VERTICES), _ICOSAHEDRON_FACES
-    for _ in range(s):  # split each face in four, push the new vertices onto the sphere
-        vertices, faces = _split_in_four(vertices, faces)
-        vertices = _onto_unit_sphere(vertices)
-    normals = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
-    return Mesh(r * normals, faces, albedo=albedo, normals=normals, name=name)
+    import trimesh  # imported when first used: `import softrice` stays quick
 
-
-# The regular icosahedron on the unit sphere: the 12 cyclic permutations of (0, +-A, +-B)
-# with B / A the golden ratio, and its 20 faces wound outward (trimesh's vertex and face order).
-_A, _B = 0.5257311121191336, 0.85065080835204
-_ICOSAHEDRON_VERTICES = np.array(
-    [[-_A, _B, 0], [_A, _B, 0], [-_A, -_B, 0], [_A, -_B, 0], [0, -_A, _B], [0, _A, _B],
-     [0, -_A, -_B], [0, _A, -_B], [_B, 0, -_A], [_B, 0, _A], [-_B, 0, -_A], [-_B, 0, _A]]
-)  # fmt: skip
-_ICOSAHEDRON_FACES = np.array(
-    [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-     [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-     [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
-)  # fmt: skip
-
-
-def _onto_unit_sphere(v: np.ndarray) -> np.ndarray:
-    """``v`` moved along itself onto the unit sphere: ``v + (v / |v|) (1 - |v|)``."""
-    length = np.sqrt(np.dot(v**2, [1, 1, 1]))
-    return v + (v / length[:, None]) * (1.0 - length)[:, None]
-
-
-def _split_in_four(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each triangle ``(a, b, c)`` into four through its edges' midpoints (one per edge).
-
-    The midpoints follow the vertices, one per distinct edge in the order of (higher, lower)
-    vertex index; triangle ``k`` becomes ``(a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc,
-    ca)``, triangles ``4k`` to ``4k + 3`` (trimesh's ``subdivide``, so the spheres match it).
-    """
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3M, 2) lo, hi
-    key = edges[:, 1] * len(vertices) + edges[:, 0]
-    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    midpoints = vertices[edges[first]].mean(axis=1)
-    ab, bc, ca = (inverse.reshape(-1, 3) + len(vertices)).T
-    a, b, c = faces.T
-    quads = np.stack([a, ab, ca, ab, b, bc, ca, bc, c, ab, bc, ca], axis=1)
-    return np.vstack([vertices, midpoints]), quads.reshape(-1, 3)
+    ico = trimesh.creation.icosphere(subdivisions=s, radius=1.0)
+    normals = np.asarray(ico.vertices, dtype=np.float64)
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    return Mesh(r * normals, ico.faces, albedo=albedo, normals=normals, name=name)
 
 
 def _revolve(profile: np.ndarray, segments: int, closed: bool) -> tuple[np.ndarray, np.ndarray]:
