@@ -647,9 +647,8 @@ def _resolve(sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangl
                     triangle[j, row, col] = s if s < m else clip_orig[s - m]
         if bary.size == 0:
             continue
-        # one row, one barycentric at a time (contiguous, so the divisions run in SIMD),
-        # then interleaved into bary
-        row_bary = np.empty((3, width), np.float32)
+        # the divisions run in SIMD and store the three barycentrics interleaved
+        row_bary = bary[row]
         col = 0
         while col < width:  # one run of pixels of the same triangle at a time
             s = sub_id[0, row, col]
@@ -657,18 +656,15 @@ def _resolve(sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangl
             while end < width and sub_id[0, row, end] == s:
                 end += 1
             if s < 0:
-                row_bary[:, col:end] = np.nan
+                row_bary[col:end] = np.nan
             else:
                 _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
             col = end
-        for col in range(width):
-            for k in range(3):
-                bary[row, col, k] = row_bary[k, col]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _bary_run(s, row, col0, col1, faces, clip_v, fx, fy, fq, vb, ox0, oy0, out):
-    """Barycentrics of triangle s in columns col0..col1-1 of one row: out[k, col].
+    """Barycentrics of triangle s in columns col0..col1-1 of one row: out[col, k].
 
     The screen-space barycentrics l_k are its edge functions, exact in integers and affine
     along the row (a step of -(y_j - y_i) SUBPIXEL per column); dividing l_k / w_k by their
@@ -686,14 +682,14 @@ def _bary_run(s, row, col0, col1, faces, clip_v, fx, fy, fq, vb, ox0, oy0, out):
     d2 = -(fy[i1] - fy[i0]) * SUBPIXEL
     q0, q1, q2 = fq[i0], fq[i1], fq[i2]
     # spans indexed from 0, so that Numba vectorizes the loops
-    b0, b1, b2 = out[0, col0:col1], out[1, col0:col1], out[2, col0:col1]
+    run = out[col0:col1]
     if s < m:  # an input triangle: its corners are the unit vectors
         for i in range(col1 - col0):
             c0, c1, c2 = (l0 + d0 * i) * q0, (l1 + d1 * i) * q1, (l2 + d2 * i) * q2
             total = c0 + c1 + c2
-            b0[i] = c0 / total
-            b1[i] = c1 / total
-            b2[i] = c2 / total
+            run[i, 0] = c0 / total
+            run[i, 1] = c1 / total
+            run[i, 2] = c2 / total
         return
     # a clipped fan: each corner carries barycentrics of the original triangle
     n_vertices = fx.size - vb.shape[0]
@@ -701,9 +697,9 @@ def _bary_run(s, row, col0, col1, faces, clip_v, fx, fy, fq, vb, ox0, oy0, out):
     for i in range(col1 - col0):
         c0, c1, c2 = (l0 + d0 * i) * q0, (l1 + d1 * i) * q1, (l2 + d2 * i) * q2
         total = c0 + c1 + c2
-        b0[i] = (c0 * vb[v0, 0] + c1 * vb[v1, 0] + c2 * vb[v2, 0]) / total
-        b1[i] = (c0 * vb[v0, 1] + c1 * vb[v1, 1] + c2 * vb[v2, 1]) / total
-        b2[i] = (c0 * vb[v0, 2] + c1 * vb[v1, 2] + c2 * vb[v2, 2]) / total
+        run[i, 0] = (c0 * vb[v0, 0] + c1 * vb[v1, 0] + c2 * vb[v2, 0]) / total
+        run[i, 1] = (c0 * vb[v0, 1] + c1 * vb[v1, 1] + c2 * vb[v2, 1]) / total
+        run[i, 2] = (c0 * vb[v0, 2] + c1 * vb[v1, 2] + c2 * vb[v2, 2]) / total
 
 
 # --------------------------------------------------------------------------------------
