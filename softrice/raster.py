@@ -873,6 +873,7 @@ def rasterize(
     bary: bool = True,
     threads: int | None = None,
     ids: bool = True,
+    out: RasterResult | None = None,
 ) -> RasterResult:
     """Rasterize triangles given in clip space into a visibility buffer.
 
@@ -882,7 +883,10 @@ def rasterize(
     counter-clockwise in NDC), ``bary=False`` for depth-only work (no barycentrics),
     ``threads`` to run on fewer Numba threads (the output is identical for any count),
     ``ids=False`` (with ``bary=False``) for a depth buffer alone, as shadow maps need:
-    ``triangle`` is then None. Lesson 01 (``lessons/01_triangles.py``) shows every stage.
+    ``triangle`` is then None. ``out``, the result of an earlier call of the same size,
+    samples, ``bary`` and ``ids``, lends its arrays: the new result holds them, overwritten,
+    so that a caller drawing many frames allocates (and page-faults) them once.
+    Lesson 01 (``lessons/01_triangles.py``) shows every stage.
 
     Parameters
     ----------
@@ -902,6 +906,9 @@ def rasterize(
         Numba threads to use (None: the current setting).
     ids : bool, optional
         Keep the triangle ids.
+    out : RasterResult or None, optional
+        An earlier result whose ``depth``, ``triangle`` and ``bary`` this call overwrites
+        and returns (None: new arrays).
 
     Returns
     -------
@@ -940,28 +947,64 @@ def rasterize(
         t0 = time.perf_counter()
         st = _prepare(clip, faces, width, height, samples, cull)
         t1 = time.perf_counter()
+        clipped = len(st.clip_v) > 0
+        depth, sub_id, triangle, bary_buf = _targets(out, width, height, samples, bary, ids,
+                                                     clipped)  # fmt: skip
         # every tile clears its own pixels, in parallel
-        depth = np.empty((samples, height, width), np.float32)
-        sub_id = np.empty((samples, height, width) if ids else (0, 0, 0), np.int32)
         _run_tiles(st, width, height, depth, sub_id, np.zeros((0, 0, 0), np.int32))
         t2 = time.perf_counter()
-        if not ids or (len(st.clip_v) == 0 and not bary):
-            triangle = sub_id  # without clipping, drawn ids are the input face ids
-            bary_buf = None
-        else:
+        if ids and (clipped or bary):
             # without clipping, drawn ids are the input face ids: no copy needed
-            clipped = len(st.clip_v) > 0
-            triangle = np.empty_like(sub_id) if clipped else sub_id
-            bary_buf = np.empty((height, width, 3) if bary else (0, 0, 3), np.float32)
             _resolve(sub_id, st.faces, st.clip_v, st.clip_orig, st.fx, st.fy, st.fq, st.vb,
                      st.ox[0], st.oy[0], triangle if clipped else sub_id[:0], bary_buf)  # fmt: skip
         t3 = time.perf_counter()
     timings.update(setup=t1 - t0, raster=t2 - t1, resolve=t3 - t2)
     triangle = triangle if ids else None
-    if samples == 1:
+    if out is not None:  # the very arrays lent
+        depth, triangle = out.depth, out.triangle if ids else None
+        bary_buf = out.bary if bary else None
+    elif samples == 1:
         depth = depth[0]
         triangle = None if triangle is None else triangle[0]
     return RasterResult(depth, triangle, bary_buf if bary else None, samples, timings, st.stats)
+
+
+def _targets(out, width, height, samples, bary, ids, clipped):
+    """The buffers of one draw: depth and sub-triangle ids (S, H, W), triangle ids (the
+    sub-triangle ids themselves when nothing was clipped) and barycentrics (H, W, 3),
+    empty where not wanted; those of ``out`` where given."""
+    shape, bary_shape = (samples, height, width), (height, width, 3)
+    if out is None:
+        depth = np.empty(shape, np.float32)
+        triangle = np.empty(shape if ids else (0, 0, 0), np.int32)
+        bary_buf = np.empty(bary_shape if bary else (0, 0, 3), np.float32)
+    else:
+        if not isinstance(out, RasterResult):
+            raise ValueError(f"out must be a RasterResult or None, got {type(out).__name__}")
+        depth = _lent(out.depth, "depth", shape, np.float32)
+        triangle = _lent(out.triangle, "triangle", shape, np.int32) if ids else None
+        bary_buf = _lent(out.bary, "bary", bary_shape, np.float32) if bary else None
+        triangle = np.empty((0, 0, 0), np.int32) if triangle is None else triangle
+        bary_buf = np.empty((0, 0, 3), np.float32) if bary_buf is None else bary_buf
+    # with clipping, the tiles draw sub-triangle ids, which the resolve maps to triangle ids
+    sub_id = np.empty_like(triangle) if clipped else triangle
+    return depth, sub_id, triangle, bary_buf
+
+
+def _lent(a, name, shape, dtype):
+    """Array ``out.name`` viewed as a target of ``shape`` (an (S, H, W) target with S = 1
+    is (H, W) in a result); ValueError if it cannot be."""
+    want = shape[1:] if name != "bary" and shape[0] == 1 else shape
+    if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.shape == want):
+        got = "None" if a is None else f"{getattr(a, 'dtype', '')} {getattr(a, 'shape', '')}"
+        raise ValueError(
+            f"out.{name} must be a {np.dtype(dtype).name} array of shape {want}, got {got}: "
+            "pass out=None or the result of a call with the same width, height, samples, "
+            "bary and ids"
+        )
+    if not (a.flags.c_contiguous and a.flags.writeable):
+        raise ValueError(f"out.{name} must be writeable and C-contiguous; pass out=None")
+    return a.reshape(shape)
 
 
 def coverage_count(
