@@ -167,6 +167,10 @@ def worker_env(tmp: Path, threads: int) -> dict[str, str]:
         LIBGL_ALWAYS_SOFTWARE="1",
         GALLIUM_DRIVER="llvmpipe",
     )
+    # what `import softrice` sets when it comes before NumPy (softrice/__init__.py); the
+    # workers import NumPy first, so it is set here (a value in the environment wins)
+    env.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     return env
 
 

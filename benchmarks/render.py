@@ -32,13 +32,16 @@ import sys
 import time
 from pathlib import Path
 
-import numba
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+# softrice first: its environment defaults (one BLAS thread, no huge pages) apply only
+# before NumPy loads, as in `softrice render`
+import softrice as sr  # noqa: E402
+
+# isort: split
+import numba  # noqa: E402
 from common import cpu_model, format_table, load_average, ratio  # noqa: E402
 
-import softrice as sr  # noqa: E402
 from softrice.pipeline import PRESETS  # noqa: E402
 
 SIZES = ((1280, 720), (1920, 1080))

@@ -18,8 +18,14 @@ import sys
 # OpenBLAS's threads spin-wait and compete with Numba's: ~10x the CPU time of one thread for
 # the same bits (benchmarks/startup.py). One BLAS thread unless the user chose otherwise; it
 # takes effect only if NumPy is not imported yet.
+# NumPy asks the kernel for transparent huge pages on large arrays; where the kernel then
+# compacts memory on the page fault (THP defrag "madvise", as on this project's machine), a
+# frame's fresh temporaries stall: MBVO in the balanced frame took 0.29-0.31 s with them and
+# 0.21-0.22 s without (`NUMPY_MADVISE_HUGEPAGE=1` or `=0 python benchmarks/render.py --quick`;
+# benchmarks/RESULTS.md, "Issue 15, second pass"). Off unless the user chose otherwise.
 if "numpy" not in sys.modules:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 # Numba's OpenMP threads sleep when idle instead of spinning: with other work on the cores,
 # spinning threads take CPU the frame's own threads need (a frame under load: median 13.9 s
 # passive, 18.4 s default, 22.5 s active; benchmarks/RESULTS.md, "Under load").

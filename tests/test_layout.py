@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 import subprocess
 import sys
 import tomllib
@@ -74,3 +75,14 @@ def test_every_subpackage_is_listed_for_installation():
         for init in (root / "softrice").rglob("__init__.py")
     }
     assert found - listed == set()
+
+
+@pytest.mark.parametrize(("given", "expected"), [(None, "False"), ("1", "True")])
+def test_import_turns_numpy_huge_pages_off_unless_the_user_chose(given, expected):
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    if given is not None:
+        env["NUMPY_MADVISE_HUGEPAGE"] = given
+    code = ("import softrice, numpy._core.multiarray as m, os; "
+            "print(m._get_madvise_hugepage(), os.environ['OPENBLAS_NUM_THREADS'])")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.split() == [expected, env.get("OPENBLAS_NUM_THREADS", "1")], out.stderr
