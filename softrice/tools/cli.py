@@ -403,7 +403,7 @@ def _silent(message: str) -> None:
 
 #: Seconds the first ``softrice render`` spends compiling on an empty Numba cache (the
 #: "cold" row of ``python benchmarks/startup.py``, 2-core Xeon VM; benchmarks/RESULTS.md).
-FIRST_COMPILE_S = 25
+FIRST_COMPILE_S = 22
 
 
 class CompileNotice(event.Listener):
