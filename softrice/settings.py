@@ -613,11 +613,11 @@ def build(values: Mapping[str, Any] | None = None, **more: Any) -> Settings:
 #: keeps 4096² (auto would cost it error at 320x180; benchmarks/RESULTS.md, "Start-up,
 #: memory and load").
 PRESETS: dict[str, dict[str, Any]] = {
-    # the quickest on the fronts with pixel-area RMSE <= 0.15 and obscurance RMSE <= 0.05:
-    # since MBVO's fixed-point tables it is also quicker in this frame than line sampling's 64
-    # samples (0.215 s against 0.234 s, `python benchmarks/fast_obscurance.py`)
+    # the quickest on the fronts with pixel-area RMSE <= 0.15 and obscurance RMSE <= 0.05
+    # (the quiet report of 2026-12-17 20:16: sheared SDSM 3 x 1024², 152 ms, 0.130; MBVO, also
+    # quicker in the fast frame than line sampling's 64 samples, benchmarks/fast_obscurance.py)
     "fast": {
-        "partition": "sheared-sdsm", "cascades": 2, "shadow_size": "auto", "shadow_size_max": 2048,
+        "partition": "sheared-sdsm", "cascades": 3, "shadow_size": "auto", "shadow_size_max": 1024,
         "shadow_filter": "hard",
         "stabilize": "full", "obscurance": "mbvo", "obscurance_ramp": "sphere",
     },

@@ -72,8 +72,15 @@ def _pareto_panel(ax, name: str, rows: list[dict]) -> None:
     ax.scatter(t[on & ~ref], shown[on & ~ref], s=30, c="tab:red", label="Pareto front")
     if ref.any():
         ax.scatter(t[ref], shown[ref], s=70, marker="*", c="tab:blue", label="reference")
-    order = np.argsort(t[on])
-    ax.plot(t[on][order], shown[on][order], c="tab:red", lw=1)
+    from softrice.tools.tradeoff.sweep import scale
+
+    scales = np.array([scale(r) for r in rows])
+    for kind, style in (("sphere", "-"), ("hemisphere", "--")):  # one front per error scale
+        line = on & (scales == kind)
+        order = np.argsort(t[line])
+        ax.plot(t[line][order], shown[line][order], c="tab:red", lw=1, ls=style,
+                label="front on the half ball's scale" if kind == "hemisphere" and line.any()
+                else None)  # fmt: skip
     for k in range(len(rows)):
         ax.annotate(str(k + 1), (t[k], shown[k]), fontsize=6, xytext=(2, 2),
                     textcoords="offset points", color="tab:red" if on[k] else "0.3")  # fmt: skip
