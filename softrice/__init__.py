@@ -50,6 +50,12 @@ from softrice.shadows import (
     vsm,
 )
 
+# A frame's large temporaries (MBVO's 37 MB table at 720p) reuse freed heap pages instead of
+# fresh, page-faulted mappings: the balanced 720p frame 0.54-0.57 -> 0.50 s, no higher peak
+# memory (`SOFTRICE_MALLOC_REUSE=0` turns it off; benchmarks/RESULTS.md, "Issue 15, second
+# pass").
+images.reuse_freed_memory()
+
 # Modules that moved keep their old import path: ``import softrice.msm`` is
 # ``softrice.shadows.msm`` (the same module object), loaded only when asked for.
 _MOVED = {

@@ -215,6 +215,39 @@ def release_free_memory() -> bool:
         return False
 
 
+#: Arrays up to this size come from the heap (and are reused) instead of fresh mappings.
+REUSE_LIMIT = 256 << 20
+
+
+def reuse_freed_memory(limit: int = REUSE_LIMIT) -> bool:
+    """Let glibc serve allocations up to ``limit`` bytes from its heap and keep freed ones
+    there (``mallopt`` ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD``), so that a frame's large
+    temporaries reuse the last frame's pages instead of mapping and page-faulting fresh ones.
+
+    glibc maps every array above its (at most 32 MB) threshold anew and zero-fills it on first
+    touch; MBVO's summed-area table at 1280x720 is 37 MB. :func:`release_free_memory` still
+    hands the pages back when asked. ``import softrice`` calls this unless the environment sets
+    ``SOFTRICE_MALLOC_REUSE=0`` or glibc's own ``MALLOC_MMAP_THRESHOLD_``/``GLIBC_TUNABLES``.
+    False where there is no glibc (or the call is skipped).
+
+    Examples
+    --------
+    >>> isinstance(reuse_freed_memory(), bool)
+    True
+    """
+    import ctypes
+
+    keys = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES")
+    if os.environ.get("SOFTRICE_MALLOC_REUSE") == "0" or any(k in os.environ for k in keys):
+        return False
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3  # glibc's malloc.h
+        return bool(libc.mallopt(m_mmap_threshold, limit) and libc.mallopt(m_trim_threshold, limit))
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
+        return False
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object]) -> Path:
     """Create ``path`` through ``write(tmp)`` so that no reader ever sees a partial file.
 

@@ -86,3 +86,24 @@ def test_import_turns_numpy_huge_pages_off_unless_the_user_chose(given, expected
             "print(m._get_madvise_hugepage(), os.environ['OPENBLAS_NUM_THREADS'])")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.split() == [expected, env.get("OPENBLAS_NUM_THREADS", "1")], out.stderr
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="glibc's allocator")
+@pytest.mark.parametrize(("setting", "faults_at_most"), [(None, 1_000), ("0", None)])
+def test_import_lets_a_freed_large_array_be_reused(setting, faults_at_most):
+    """A 40 MB array allocated again after it was freed: from the heap it needs no page faults;
+    as glibc's own fresh mapping (SOFTRICE_MALLOC_REUSE=0) it faults every 4 kB page again."""
+    env = {k: v for k, v in os.environ.items() if k != "SOFTRICE_MALLOC_REUSE"}
+    if setting is not None:
+        env["SOFTRICE_MALLOC_REUSE"] = setting
+    code = ("import softrice, numpy as np, resource\n"
+            "a = np.ones(5_000_000); del a\n"
+            "f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt\n"
+            "a = np.ones(5_000_000)\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    faults = int(out.stdout.strip() or -1)
+    if faults_at_most is None:
+        assert faults >= 5_000, out.stderr  # 9,766 pages of 4 kB, touched afresh
+    else:
+        assert 0 <= faults <= faults_at_most, out.stderr
