@@ -17,7 +17,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numba
@@ -39,13 +38,7 @@ def main() -> None:
 
     def median_ms(chunk: int, n: int = 7) -> float:
         with numba.parallel_chunksize(chunk):
-            call()
-            times = []
-            for _ in range(n):
-                t = time.perf_counter()
-                call()
-                times.append(time.perf_counter() - t)
-        return 1e3 * statistics.median(times)
+            return 1e3 * statistics.median(common.time_reps(call, n, warmup=1))
 
     reference = call().depth.copy()
     with numba.parallel_chunksize(1):

@@ -12,6 +12,7 @@ their results as JSON to a file (stdout stays free for warnings from Numba or Me
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import resource
@@ -19,7 +20,7 @@ import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +140,39 @@ def time_reps(fn: Callable[[], object], reps: int, warmup: int = 1) -> list[floa
         fn()
         times.append(time.perf_counter() - t0)
     return times
+
+
+@contextlib.contextmanager
+def compile_spans() -> Iterator[list[tuple[float, float, str, str]]]:
+    """Every Numba compilation while the block runs, as ``(start, end, kernel, signature)``
+    in CPU seconds of the compiling thread (``time.thread_time``: the load hardly moves it);
+    ``kernel`` is ``module.qualname``. The list is filled as the block runs."""
+    from numba.core import event
+
+    spans: list[tuple[float, float, str, str]] = []
+    opened: dict[int, float] = {}
+
+    class Recorder(event.Listener):
+        def on_start(self, ev):
+            opened[id(ev.data)] = time.thread_time()
+
+        def on_end(self, ev):
+            t = time.thread_time()
+            d = ev.data["dispatcher"]
+            name = f"{d.py_func.__module__}.{d.py_func.__qualname__}"
+            spans.append((opened.pop(id(ev.data)), t, name, str(ev.data["args"])))
+
+    with event.install_listener("numba:compile", Recorder()):
+        yield spans
+
+
+def own_seconds(span: tuple, spans: list[tuple]) -> float:
+    """A compilation's own time: its span minus the spans of the compilations directly
+    inside it (the kernels and library functions it compiled on the way)."""
+    start, end = span[0], span[1]
+    inside = [sp for sp in spans if start < sp[0] and sp[1] < end]
+    direct = [a for a in inside if not any(b[0] < a[0] and a[1] < b[1] for b in inside)]
+    return end - start - sum(e - s for s, e, *_ in direct)
 
 
 def summarize(times: list[float]) -> dict[str, float]:

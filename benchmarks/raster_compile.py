@@ -22,23 +22,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import common  # noqa: E402
 
 
 def child(path: str | None) -> None:
-    from numba.core import event
-
-    spans = []  # (start, end, kernel, signature)
-    opened = {}
-
-    class Recorder(event.Listener):
-        def on_start(self, ev):
-            opened[id(ev.data)] = time.thread_time()
-
-        def on_end(self, ev):
-            d = ev.data["dispatcher"]
-            name = f"{d.py_func.__module__}.{d.py_func.__qualname__}"
-            spans.append((opened.pop(id(ev.data)), time.thread_time(), name, str(ev.data["args"])))
-
     if path:
         spec = importlib.util.spec_from_file_location("raster_under_test", path)
         raster = importlib.util.module_from_spec(spec)
@@ -47,15 +38,14 @@ def child(path: str | None) -> None:
     else:
         from softrice import raster
     ours = raster.__name__
-    with event.install_listener("numba:compile", Recorder()):
+    with common.compile_spans() as spans:
         c0 = time.thread_time()
         raster.warm_up()
         total = time.thread_time() - c0
     rows, detail = {}, []
-    for start, end, name, sig in spans:
-        inside = [sp for sp in spans if start < sp[0] and sp[1] < end]
-        direct = [a for a in inside if not any(b[0] < a[0] and a[1] < b[1] for b in inside)]
-        own = end - start - sum(e - s for s, e, *_ in direct)
+    for span in spans:
+        start, end, name, sig = span
+        own = common.own_seconds(span, spans)
         owners = [sp for sp in spans if sp[0] <= start and end <= sp[1] and sp[2].startswith(ours)]
         owner = min(owners, key=lambda sp: sp[1] - sp[0])[2] if owners else name
         row = rows.setdefault(owner.removeprefix(ours + "."), [set(), 0.0, 0.0])

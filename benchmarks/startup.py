@@ -57,7 +57,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import cpu_model, format_table, load_average  # noqa: E402
+from common import compile_spans, cpu_model, format_table, load_average, own_seconds  # noqa: E402
 
 RENDER = [sys.executable, "-m", "softrice.tools.cli", "render", "--quiet"]
 IMPORT = [sys.executable, "-c", "import softrice"]
@@ -279,39 +279,22 @@ def png_encoders() -> str:
 def profile_child() -> None:
     """In a fresh process on an empty cache: the default render with every Numba compile
     event recorded; prints JSON rows (kernel, signature, own seconds, with callees)."""
-    from numba.core import event
-
     from softrice.tools import cli
 
-    spans = []  # (start, end, name, signature)
-    open_ = {}
-
-    class Recorder(event.Listener):
-        def on_start(self, ev):
-            open_[id(ev.data)] = time.thread_time()
-
-        def on_end(self, ev):
-            t = time.thread_time()
-            d = ev.data["dispatcher"]
-            name = f"{d.py_func.__module__}.{d.py_func.__qualname__}"
-            spans.append((open_.pop(id(ev.data)), t, name, str(ev.data["args"])))
-
-    with event.install_listener("numba:compile", Recorder()), tempfile.TemporaryDirectory() as d:
+    with compile_spans() as spans, tempfile.TemporaryDirectory() as d:
         t0, c0 = time.perf_counter(), time.process_time()
         cli.main(["render", "--quiet", "--out", d])
         total, cpu = time.perf_counter() - t0, time.process_time() - c0
     rows = []
-    for start, end, name, sig in spans:
+    for span in spans:
+        start, end, name, sig = span
         around = [sp for sp in spans if sp[0] < start and end < sp[1]]
-        inside = [sp for sp in spans if start < sp[0] and sp[1] < end]
-        direct = [a for a in inside if not any(b[0] < a[0] and a[1] < b[1] for b in inside)]
         parent = min(around, key=lambda sp: sp[1] - sp[0])[2] if around else ""
         ours = [sp for sp in around if sp[2].startswith("softrice.")]
         owner = name if name.startswith("softrice.") or not ours else min(
             ours, key=lambda sp: sp[1] - sp[0])[2]  # fmt: skip
         rows.append({"kernel": name, "signature": sig, "parent": parent, "owner": owner,
-                     "own_s": end - start - sum(e - s for s, e, *_ in direct),
-                     "with_callees_s": end - start})  # fmt: skip
+                     "own_s": own_seconds(span, spans), "with_callees_s": end - start})  # fmt: skip
     print(json.dumps({"total_s": total, "cpu_s": cpu, "rows": rows}))
 
 
