@@ -10,6 +10,7 @@ the maps must have been built with ``filterable.render_moment_maps``).
 
 from __future__ import annotations
 
+import functools
 import inspect
 from dataclasses import fields
 
@@ -29,9 +30,10 @@ def lookup_options(shadows, moments) -> dict:
     return {name: values[name] for name in _keyword_only(shadow_lookup)}
 
 
-def _keyword_only(fn) -> list[str]:
+@functools.cache
+def _keyword_only(fn) -> tuple[str, ...]:
     params = inspect.signature(fn).parameters.values()
-    return [p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY]
+    return tuple(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY)
 
 
 def shadow_lookup(

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from softrice import depth_precision, images
-from softrice.tools.tradeoff.sweep import EDGE_RADIUS
+from softrice.tools.tradeoff.sweep import EDGE_RADIUS, scale
 
 # --- plots ---------------------------------------------------------------------------------
 
@@ -72,8 +72,6 @@ def _pareto_panel(ax, name: str, rows: list[dict]) -> None:
     ax.scatter(t[on & ~ref], shown[on & ~ref], s=30, c="tab:red", label="Pareto front")
     if ref.any():
         ax.scatter(t[ref], shown[ref], s=70, marker="*", c="tab:blue", label="reference")
-    from softrice.tools.tradeoff.sweep import scale
-
     scales = np.array([scale(r) for r in rows])
     for kind, style in (("sphere", "-"), ("hemisphere", "--")):  # one front per error scale
         line = on & (scales == kind)
