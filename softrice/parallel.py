@@ -1,0 +1,199 @@
+"""Parallel loops on Python threads: serial Numba kernels that claim blocks of work.
+
+A parallel loop hands its iterations to threads in one of two ways. *Static* scheduling cuts
+the range into one equal share per thread before the loop starts; *dynamic* scheduling keeps
+the work in a queue, and a thread that finishes a block takes the next one. When every thread
+has an idle core both finish together; when another program takes part of one core, a static
+loop waits for the slowed thread while a queue lets the others take more blocks. Software
+rasterizers schedule their tiles dynamically for this reason and because tiles differ in cost
+(Mesa's llvmpipe: each rasterizer thread takes the next bin of the scene).
+
+Numba's ``prange`` splits statically on its OpenMP layer (``tests/test_threading.py``), and
+every ``prange`` loop costs a second of compilation or more: Numba builds a separate parallel
+function (a *gufunc*) around the loop's body. softrice's parallel stages therefore run
+without ``prange``:
+
+- a *queue* is one int64 counter holding the index of the next unclaimed block
+  (:func:`new_queue`);
+- :func:`claim`, called inside a kernel, atomically adds one to the counter and returns the
+  value before (the fetch-and-add instruction), so every block goes to exactly one thread;
+- a kernel is an ordinary serial ``@njit(nogil=True)`` function whose first argument is the
+  queue and which claims blocks until the index passes its last one;
+- :func:`run` calls that kernel on the Numba thread count of threads at once (the calling
+  thread and workers of a persistent pool of Python threads), all sharing one new queue. The
+  kernels release the GIL, so the threads run on all cores.
+
+The result cannot depend on which thread ran a block as long as blocks write disjoint parts of
+the outputs, which keeps softrice's images identical for any thread count.
+
+References: OpenMP Architecture Review Board, *OpenMP Application Programming Interface 5.2*,
+the ``schedule`` clause of worksharing loops (static and dynamic schedules); M. Herlihy and
+N. Shavit, *The Art of Multiprocessor Programming*, 2nd ed., 2020, ch. 5 (fetch-and-add).
+Used by the rasterizer (``softrice/raster.py``: its tiles are such blocks), which lessons/01_triangles.py introduces.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, wait
+
+import numba
+import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+_inside = threading.local()  # set in the pool's threads: a kernel they run runs serially
+
+
+def new_queue() -> np.ndarray:
+    """A work queue with no block claimed yet: one int64 counter at 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``np.zeros(1, np.int64)``; every parallel call needs a new one.
+
+    Examples
+    --------
+    >>> new_queue()
+    array([0])
+    """
+    return np.zeros(1, np.int64)
+
+
+@intrinsic
+def claim(typingctx, queue):
+    """The next unclaimed block of ``queue``, taken atomically: each index goes to one caller.
+
+    Callable from Numba-compiled code only: it is one instruction, ``queue[0] += 1``
+    done atomically, returning the value before the addition.
+
+    Parameters
+    ----------
+    queue : numpy.ndarray
+        A queue from :func:`new_queue`, shared by the threads of one parallel call.
+
+    Returns
+    -------
+    int
+        0, 1, 2, ... in the order of the calls; a caller stops once the index is past its
+        last block.
+
+    Examples
+    --------
+    >>> @numba.njit
+    ... def claim_three(queue):
+    ...     return claim(queue), claim(queue), claim(queue)
+    >>> q = new_queue()
+    >>> claim_three(q), int(q[0])
+    ((0, 1, 2), 3)
+    """
+    if not (isinstance(queue, types.Array) and queue.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        counter = cgutils.get_item_pointer(
+            context, builder, signature.args[0], array, [context.get_constant(types.intp, 0)]
+        )
+        one = context.get_constant(types.int64, 1)
+        # "monotonic": the counter is all the threads share while they run; run() waits
+        # for every thread before anything reads the blocks' outputs
+        return builder.atomic_rmw("add", counter, one, "monotonic")
+
+    return types.int64(queue), codegen
+
+
+def threads() -> int:
+    """How many threads :func:`run` uses from this thread: Numba's thread count.
+
+    ``numba.set_num_threads`` (which ``rasterize(threads=...)`` and ``render(threads=...)``
+    use) sets it per calling thread; ``NUMBA_NUM_THREADS`` bounds it.
+
+    Returns
+    -------
+    int
+        1 inside a kernel that :func:`run` started (no nested parallelism), else
+        ``numba.get_num_threads()``.
+
+    Examples
+    --------
+    >>> 1 <= threads() <= numba.config.NUMBA_NUM_THREADS
+    True
+    """
+    if getattr(_inside, "worker", False):
+        return 1
+    return numba.get_num_threads()
+
+
+def _worker_start() -> None:
+    _inside.worker = True
+
+
+def _workers() -> ThreadPoolExecutor:
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(
+                max_workers=max(numba.config.NUMBA_NUM_THREADS - 1, 1),
+                thread_name_prefix="softrice",
+                initializer=_worker_start,
+            )
+        return _pool
+
+
+def run(kernel: Callable, *args: object) -> None:
+    """Call ``kernel(queue, *args)`` on :func:`threads` threads at once, sharing one queue.
+
+    The calling thread is one of them; the others come from a pool of Python threads
+    started on the first parallel call. Returns when every thread's call has returned;
+    an exception raised in any of them is raised here.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        A serial ``@njit(nogil=True)`` function whose first argument is a queue: it claims
+        blocks with :func:`claim` until the index passes its last block. Its outputs are
+        the arrays in ``args``, each block writing its own part.
+    *args : object
+        The kernel's other arguments, the same for every thread.
+
+    Raises
+    ------
+    TypeError
+        If ``kernel`` is not a Numba function compiled with ``nogil=True`` (it would hold
+        the GIL, and the threads would take turns).
+
+    Examples
+    --------
+    >>> @numba.njit(nogil=True)
+    ... def squares(queue, out):
+    ...     while True:
+    ...         i = claim(queue)
+    ...         if i >= out.size:
+    ...             return
+    ...         out[i] = i * i
+    >>> out = np.zeros(5, np.int64)
+    >>> run(squares, out)
+    >>> out
+    array([ 0,  1,  4,  9, 16])
+    """
+    if not getattr(kernel, "targetoptions", {}).get("nogil", False):
+        raise TypeError(f"kernel must be a Numba function compiled with nogil=True, got {kernel!r}")
+    queue = new_queue()
+    n = threads()
+    if n == 1:
+        kernel(queue, *args)
+        return
+    pool = _workers()
+    others = [pool.submit(kernel, queue, *args) for _ in range(n - 1)]
+    try:
+        kernel(queue, *args)
+    finally:
+        wait(others)
+    for other in others:
+        other.result()

@@ -1,0 +1,130 @@
+"""Tests of softrice.parallel: claimed blocks cover the work exactly once on any thread count,
+a slowed thread takes fewer blocks, and errors reach the caller."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from numba import njit
+
+from softrice import parallel
+from softrice.parallel import claim, new_queue, run
+
+
+@njit(nogil=True)
+def _visit_blocks(queue, n, block, visits, worker_queue, worker):
+    """Claims blocks of ``block`` items until none is left; every item counts its visits and
+    records which call (numbered from a second queue) visited it."""
+    me = claim(worker_queue)
+    while True:
+        lo = claim(queue) * block
+        if lo >= n:
+            return
+        for i in range(lo, min(lo + block, n)):
+            visits[i] += 1
+            worker[i] = me
+
+
+def _with_threads(n: int):
+    class _Threads:
+        def __enter__(self):
+            self.previous = numba.get_num_threads()
+            numba.set_num_threads(n)
+
+        def __exit__(self, *exc):
+            numba.set_num_threads(self.previous)
+
+    return _Threads()
+
+
+@pytest.mark.parametrize("n", [1, 7, 4097, 10_007])
+@pytest.mark.parametrize("block", [1, 3, 4096])
+def test_blocks_cover_every_item_exactly_once(n, block):
+    for n_threads in range(1, numba.config.NUMBA_NUM_THREADS + 1):
+        visits, worker = np.zeros(n, np.int64), np.full(n, -1, np.int64)
+        workers = new_queue()
+        with _with_threads(n_threads):
+            run(_visit_blocks, n, block, visits, workers, worker)
+        np.testing.assert_array_equal(visits, np.ones(n, np.int64))
+        assert workers[0] == n_threads  # one call per thread
+        # a block is one call's: the visiting call only changes at block boundaries
+        changes = np.flatnonzero(np.diff(worker)) + 1
+        assert np.all(changes % block == 0)
+
+
+def test_claims_hand_out_consecutive_indices():
+    @njit
+    def claims(queue, k):
+        out = np.empty(k, np.int64)
+        for i in range(k):
+            out[i] = claim(queue)
+        return out
+
+    queue = new_queue()
+    queue[0] = 5
+    np.testing.assert_array_equal(claims(queue, 4), [5, 6, 7, 8])
+    assert queue[0] == 9
+
+
+@njit(nogil=True)
+def _uneven(queue, n_blocks, slow_spin, worker_queue, taken, sink):
+    """Blocks cost ``slow_spin`` loop steps in the first call to start and almost nothing in
+    the others, as when another program shares that thread's core."""
+    me = claim(worker_queue)
+    while True:
+        b = claim(queue)
+        if b >= n_blocks:
+            return
+        taken[me] += 1
+        acc = 0.0
+        for k in range(slow_spin if me == 0 else 1):
+            acc += np.sqrt(k + b + 1.0)
+        sink[me] += acc
+
+
+def test_a_slow_thread_takes_fewer_blocks():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs at least 2 Numba threads")
+    taken, sink = np.zeros(2, np.int64), np.zeros(2)
+    with _with_threads(2):
+        run(_uneven, 64, 2_000_000, new_queue(), taken, sink)
+    assert taken.sum() == 64
+    # a static split would give each thread 32; the slow thread's blocks take ~10^6x longer
+    assert taken[1] > 48
+
+
+@njit(nogil=True)
+def _fails(queue, n):
+    while True:
+        i = claim(queue)
+        if i >= n:
+            return
+        if i == n - 1:
+            raise ValueError("block failed")
+
+
+@pytest.mark.parametrize("n_threads", [1, 2])
+def test_an_error_in_any_thread_reaches_the_caller(n_threads):
+    if n_threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("needs 2 Numba threads")
+    with _with_threads(n_threads), pytest.raises(ValueError, match="block failed"):
+        run(_fails, 9)
+
+
+def test_a_kernel_holding_the_gil_is_refused():
+    @njit
+    def holds_gil(queue):
+        claim(queue)
+
+    with pytest.raises(TypeError, match="nogil=True"):
+        run(holds_gil)
+    with pytest.raises(TypeError, match="nogil=True"):
+        run(lambda queue: None)
+
+
+def test_threads_follow_numba_and_are_one_inside_the_pool():
+    with _with_threads(1):
+        assert parallel.threads() == 1
+    assert parallel.threads() == numba.get_num_threads()
+    assert parallel._workers().submit(parallel.threads).result() == 1
