@@ -190,12 +190,14 @@ def breakdown_child(out: str, options: list[str]) -> None:
 
 
 def breakdown(options: list[str]) -> str:
+    from softrice import _environment  # not at the top: the child imports numba first
+
     with tempfile.TemporaryDirectory() as out:
         argv = [sys.executable, __file__, "--breakdown-child", out, *options]
         t0 = time.time()
-        # the child imports numba (NumPy) before softrice, too late for the two settings
-        # `import softrice` makes before NumPy starts (softrice/__init__.py): given here
-        env = {"OPENBLAS_NUM_THREADS": "1", "NUMPY_MADVISE_HUGEPAGE": "0", **os.environ}
+        # the child imports numba (NumPy) before softrice, too late for the settings
+        # `import softrice` makes before NumPy starts (softrice/_environment.py): given here
+        env = {**_environment.BEFORE_NUMPY, **os.environ}
         child = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True, env=env)
         text = child.communicate()[0]
         t1 = time.time()

@@ -11,27 +11,17 @@ tour and ``lessons/`` for step-through tutorials.
 import importlib
 import importlib.abc
 import importlib.util
-import os
 import sys
 
-# softrice asks BLAS only for tall, thin products (N x 3 vertices times a 3 x 3 matrix), where
-# OpenBLAS's threads spin-wait and compete with Numba's: ~10x the CPU time of one thread for
-# the same bits (benchmarks/startup.py). One BLAS thread unless the user chose otherwise; it
-# takes effect only if NumPy is not imported yet.
-# NumPy asks the kernel for transparent huge pages on large arrays; where the kernel then
-# compacts memory on the page fault (THP defrag "madvise", as on this project's machine), a
-# frame's fresh temporaries stall: MBVO in the balanced frame took 0.29-0.31 s with them and
-# 0.21-0.22 s without (`NUMPY_MADVISE_HUGEPAGE=1` or `=0 python benchmarks/render.py --quick`;
-# benchmarks/RESULTS.md, "Issue 15, second pass"). Off unless the user chose otherwise.
-if "numpy" not in sys.modules:
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
-# Numba's OpenMP threads sleep when idle instead of spinning: with other work on the cores,
-# spinning threads take CPU the frame's own threads need (a frame under load: median 13.9 s
-# passive, 18.4 s default, 22.5 s active; benchmarks/RESULTS.md, "Under load").
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-from softrice import images, motion, reference, transforms
+# first: BLAS threads, NumPy's huge pages and Numba's idle OpenMP threads, set before NumPy
+# starts (softrice/_environment.py says why)
+from softrice import (
+    _environment,  # noqa: F401
+    images,
+    motion,
+    reference,
+    transforms,
+)
 from softrice.gbuffer import GBuffer, build_gbuffer
 from softrice.motion import CameraPath, camera_path, render_path
 from softrice.pipeline import Frame, render

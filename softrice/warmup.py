@@ -197,7 +197,8 @@ def compile_parts(options: Mapping[str, object], parts: list[str]) -> None:
 
 def start(options: Mapping[str, object]) -> subprocess.Popen | None:
     """Start the second process for the parts a render with ``options`` still needs; None
-    if there are none, the machine has one core, or ``SOFTRICE_COMPILE_PROCESSES=1``."""
+    if there are none, the machine has one core, or ``SOFTRICE_COMPILE_PROCESSES=1``. The
+    process's ``parts`` attribute names the parts it compiles."""
     if os.environ.get("SOFTRICE_COMPILE_PROCESSES", "2") == "1" or (os.cpu_count() or 1) < 2:
         return None
     s = _settings(options)
@@ -207,10 +208,12 @@ def start(options: Mapping[str, object]) -> subprocess.Popen | None:
     command = [sys.executable, "-m", "softrice.warmup", json.dumps(s.record()), *parts]
     errors = tempfile.TemporaryFile()  # its last line is shown if it fails
     try:
-        return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors)
+        second = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors)
     except OSError:  # no second process: this one compiles everything, as before
         errors.close()
         return None
+    second.parts = parts
+    return second
 
 
 def compile_first(
@@ -239,7 +242,7 @@ def compile_first(
     if second is None:
         return False
     say = progress or (lambda message: None)
-    say(f"compiling on two processes: the rasterizer here, {' and '.join(second.args[4:])} "
+    say(f"compiling on two processes: the rasterizer here, {' and '.join(second.parts)} "
         "in a second one")  # fmt: skip
     try:
         try:

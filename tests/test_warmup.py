@@ -182,6 +182,7 @@ def test_the_tiny_render_takes_any_command_line_options():
 
 def test_an_interrupted_first_render_leaves_no_process(monkeypatch):
     sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    sleeper.parts = ["pcf"]
     monkeypatch.setattr(warmup, "start", lambda options: sleeper)
 
     def interrupted(*args, **kwargs):
@@ -195,6 +196,7 @@ def test_an_interrupted_first_render_leaves_no_process(monkeypatch):
 
 def test_a_failing_warm_up_does_not_fail_the_render(monkeypatch):
     failing = subprocess.Popen([sys.executable, "-c", "raise SystemExit(3)"])
+    failing.parts = ["pcf"]
     monkeypatch.setattr(warmup, "start", lambda options: failing)
 
     def broken(*args, **kwargs):
