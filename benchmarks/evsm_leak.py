@@ -19,12 +19,13 @@ same cascades:
 - softrice's EVSM2, MJP's and VSM with the blur of MJP's sample instead, a box of 3² or 5²
   texels (variance 2/3 and 2 texels², the Gaussian's is 1) without far tails.
 
-Part 2, at blur 1: the pixels where EVSM2 leaks and VSM does not, and the reverse, with each
-pixel's filter footprint rebuilt from the raw shadow-map depths (the Gaussian taps times the
-bilinear weights, in float64): the fraction of the footprint at or behind the fragment (what
-a perfect filterable lookup returns), the largest depth behind the fragment, how many hold
-an empty texel (depth 1: the light met nothing), the float64 bounds (a check that the
-breakdown reproduces the lookups) and EVSM2's bound with the empty texels left out.
+Part 2, at blur 1: the pixels where EVSM2 leaks and VSM does not, and the reverse, how many
+of them each cascade holds, with each pixel's filter footprint rebuilt from the raw
+shadow-map depths (the Gaussian taps times the bilinear weights, in float64): the fraction
+of the footprint at or behind the fragment (what a perfect filterable lookup returns), the
+largest depth behind the fragment, how many hold an empty texel (depth 1: the light met
+nothing), the float64 bounds (a check that the breakdown reproduces the lookups) and EVSM2's
+bound with the empty texels left out.
 
 Part 3: VSM, EVSM2, EVSM4 and MSM with and without ``fill_empty`` (empty texels filled from
 the nearest surface, ``filterable.fill_empty_texels``, as far as the blur and the bilinear
@@ -262,8 +263,9 @@ def main() -> None:
     print(f"\nblur 1: pixels whose leak differs between softrice and MJP's port: "
           f"{(ours ^ mjp).sum()}")  # fmt: skip
     leak_vsm = leaks["vsm (floor 1e-5)", 1.0]
-    print("| blur 1 pixels | n | footprint lit | deepest behind z_f (median) | with an empty "
-          "texel | vsm | evsm2 | evsm2 without empty texels |\n|" + " --- |" * 8)  # fmt: skip
+    print("| blur 1 pixels | n | by cascade | footprint lit | deepest behind z_f (median) "
+          "| with an empty texel | vsm | evsm2 | evsm2 without empty texels |\n|"
+          + " --- |" * 9)  # fmt: skip
     worst = 0.0
     groups = {"evsm2 leaks, vsm not": ours & ~leak_vsm, "vsm leaks, evsm2 not": leak_vsm & ~ours,
               "both leak": ours & leak_vsm}  # fmt: skip
@@ -271,7 +273,11 @@ def main() -> None:
         s, diff = breakdown(view, mask, 1.0, vis[SOFTRICE, 1.0])
         worst = max(worst, diff)
         cells = " | ".join(f"{x:.3f}" for x in s.values())
-        print(f"| {name} | {int(mask.sum())} | {cells} |")
+        n_cascades = len(view.shadows.cascades)
+        split = " / ".join(
+            str(n) for n in np.bincount(view.shadows.index[mask], minlength=n_cascades)
+        )
+        print(f"| {name} | {int(mask.sum())} | {split} | {cells} |")
     print(f"largest |footprint evsm2 - frame evsm2| over those pixels: {worst:.2e}")
     fill_table(camera, view.shadows)
 
