@@ -208,7 +208,9 @@ def _shadow_stage(
         sigma = m.shadow_blur if m.shadow_blur_m is None else shadows.texels(m.shadow_blur_m)
         shown = " / ".join(f"{x:.3g}" for x in np.atleast_1d(sigma))
         progress(f"shadow filter: {s.shadow_filter} moments, blur sigma {shown} texels")
-        render_moment_maps(shadows, s.shadow_filter, sigma, m.evsm_exponents)
+        fill = "blur" if m.shadow_fill_empty is None else m.shadow_fill_empty
+        render_moment_maps(shadows, s.shadow_filter, sigma, m.evsm_exponents, fill,
+                           m.shadow_blur_truncate)  # fmt: skip
         timings["shadow_filter"] = time.perf_counter() - t
     t = time.perf_counter()
     progress(f"shadow lookup: {s.shadow_filter}")
@@ -330,6 +332,8 @@ def render(
     evsm_negative_exponent: float = 5.0,
     evsm_min_variance: float = 1e-8,
     evsm_bleeding: float = 0.0,
+    shadow_fill_empty: int | None = 0,
+    shadow_blur_truncate: float = 3.0,
     obscurance_radius: float | None = None,
     obscurance_samples: int = 32,
     obscurance_ramp: str = "continuous",

@@ -324,6 +324,14 @@ OPTIONS: tuple[Option, ...] = (
            applies=("shadow_filter", EVSM), metavar="VARIANCE"),
     Option("evsm_bleeding", float, 0.0, "light-bleeding reduction of evsm, as vsm's",
            ("moments",), 0.0, 0.99, applies=("shadow_filter", EVSM), metavar="AMOUNT"),
+    Option("shadow_fill_empty", int, 0, "empty moment-map texels (the light meets nothing) "
+           "within this many texels of a surface take the farthest depth of their nearest "
+           "surface texels before the blur, which then spreads no far depths into shadows "
+           "(less leaking; 0: off)", ("moments",), 0, 64, auto="as far as the blur reaches",
+           applies=("shadow_filter", MOMENTS), metavar="TEXELS"),
+    Option("shadow_blur_truncate", float, 3.0, "where the moment maps' Gaussian taps stop, "
+           "in sigmas (shorter tails carry fewer far depths: less leaking)", ("moments",),
+           0.0, 8.0, lo_open=True, applies=("shadow_filter", MOMENTS), metavar="SIGMAS"),
     # obscurance
     Option("obscurance", str, None, "none, ls (line sampling: exact on average, noisy with few "
            "samples), as (area sampling: mean and spread of the depths under the sphere's "
@@ -510,6 +518,8 @@ class MomentSettings:
     evsm_negative_exponent: float
     evsm_min_variance: float
     evsm_bleeding: float
+    shadow_fill_empty: int | None
+    shadow_blur_truncate: float
 
     @property
     def evsm_exponents(self) -> tuple[float, float]:

@@ -327,3 +327,28 @@ def test_a_depth_beyond_the_cut_leaves_the_texel_alone():
         assert (vis == 1.0) if lit else vis < 1e-6
     with pytest.raises(ValueError, match="blur_truncate must be a number > 0"):
         moment_map(depth, "vsm", 1.0, blur_truncate=0.0)
+
+
+@pytest.mark.parametrize(("fill", "truncate"), [(0, 3.0), (3, 2.0), (None, 2.5)])
+def test_render_fills_and_truncates_as_its_options_say(fill, truncate):
+    """render's shadow_fill_empty / shadow_blur_truncate reach each cascade's moment map:
+    the maps equal moment_map of the cascade's raw depths with those arguments (None: as far
+    as the blur reaches), and filling changes the sushi bar's maps (it has empty texels)."""
+    from softrice.shadows.filterable import footprint_reach, moment_map
+
+    frame = sr.render(sr.builtin_scene("sushi-bar"), 48, 27, shadow_filter="evsm2",
+                      shadow_size=64, cascades=2, shadow_blur=1.5, obscurance=None,
+                      shadow_fill_empty=fill, shadow_blur_truncate=truncate)  # fmt: skip
+    assert frame.settings["shadow_fill_empty"] == fill
+    assert frame.settings["shadow_blur_truncate"] == truncate
+    reach = footprint_reach(1.5, truncate) if fill is None else fill
+    changed = 0
+    for c in frame.shadows.cascades:
+        if c.skipped:
+            continue
+        samples = c.depth if c.depth.ndim == 3 else c.depth[None]
+        expected = moment_map(samples, "evsm2", 1.5, (40.0, 5.0), reach, truncate)
+        np.testing.assert_array_equal(c.moments, expected)
+        unfilled = moment_map(samples, "evsm2", 1.5, (40.0, 5.0), 0, truncate)
+        changed += not np.array_equal(c.moments, unfilled)
+    assert (changed > 0) == (reach > 0)
