@@ -29,7 +29,8 @@ the outputs, which keeps softrice's images identical for any thread count.
 References: OpenMP Architecture Review Board, *OpenMP Application Programming Interface 5.2*,
 the ``schedule`` clause of worksharing loops (static and dynamic schedules); M. Herlihy and
 N. Shavit, *The Art of Multiprocessor Programming*, 2nd ed., 2020, ch. 5 (fetch-and-add).
-Used by the rasterizer (``softrice/raster.py``: its tiles are such blocks), which lessons/01_triangles.py introduces.
+Used by the rasterizer (``softrice/raster.py``: its tiles are such blocks), which
+lessons/01_triangles.py introduces.
 """
 
 from __future__ import annotations
@@ -106,6 +107,51 @@ def claim(typingctx, queue):
         return builder.atomic_rmw("add", counter, one, "monotonic")
 
     return types.int64(queue), codegen
+
+
+@intrinsic
+def borrow(typingctx, array):
+    """``array`` without its reference count: the same data, shape and strides.
+
+    Callable from Numba-compiled code only. Numba counts the references to every array a
+    compiled function holds; each view, slice or array passed to an inlined function adds
+    one and drops it again with an atomic instruction (an atomic add on memory that every
+    thread's view of the array shares). A kernel's inner loops can take views per pixel
+    run or per triangle, and those counts can cost more than the arithmetic around them.
+    Views of a borrowed array count nothing:
+    Numba's ``prange`` passes its loop bodies arrays the same way. A kernel borrows its
+    array arguments on entry; the caller's arrays keep the memory alive while it runs, so
+    a borrowed array must not outlive the call (returned or stored).
+
+    Parameters
+    ----------
+    array : numpy.ndarray
+        An array argument of the kernel.
+
+    Returns
+    -------
+    numpy.ndarray
+        The same array (same type), with no reference count to update.
+
+    Examples
+    --------
+    >>> @numba.njit
+    ... def total(a):
+    ...     a = borrow(a)
+    ...     return a[1:].sum() + a[0]
+    >>> int(total(np.arange(5)))
+    10
+    """
+    if not isinstance(array, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        view = context.make_array(signature.args[0])(context, builder, value=args[0])
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)  # no count to update
+        view.parent = cgutils.get_null_value(view.parent.type)  # no Python object behind
+        return view._getvalue()
+
+    return array(array), codegen
 
 
 def threads() -> int:

@@ -22,14 +22,21 @@ rasterizer. It follows what GPUs do, so a learner can read each step:
 4. **Depth**: window depth interpolated *linearly in screen space* (as GPUs do; ``z_ndc`` is
    affine in screen space), test less-than against a buffer cleared to 1.0.
 5. **Binning**: the screen is cut into tiles of ``TILE`` x ``TILE`` pixels; triangles are
-   listed per tile in submission order and tiles are rasterized in parallel. Every tile owns
-   its pixels, so there is no race on the depth buffer and the result is bit-identical for
-   any thread count (ties go to the earlier triangle, as on a GPU). Within a tile a triangle
-   is drawn row by row, each row's span of covered samples found from the edge functions,
-   or column by column when it is much taller than wide (a sliver seen edge-on).
+   listed per tile in submission order and tiles are rasterized in parallel, each thread
+   taking the next tile from a shared counter (``softrice/parallel.py``: a thread slowed by
+   another program takes fewer). Every tile owns its pixels, so there is no race on the
+   depth buffer and the result is bit-identical for any thread count (ties go to the earlier
+   triangle, as on a GPU). Within a tile a triangle is drawn row by row, each row's span of
+   covered samples found from the edge functions, or column by column when it is much
+   taller than wide (a sliver seen edge-on).
 6. **Resolve** (the visibility buffer): per sample the id of the nearest triangle; per pixel
    the perspective-correct barycentrics ``b_k = (l_k / w_k) / sum_j (l_j / w_j)`` of the
    original triangle, where ``l_k`` are the screen-space barycentrics.
+
+Every parallel stage (projection, classification, setup, binning, tiles, resolve) is a serial
+kernel that claims blocks of its work (vertices, triangles, tiles, rows) until none is left,
+run on all threads by ``parallel.run``; on entry it borrows its arrays
+(``parallel.borrow``), so that the views its inner loops take update no reference counts.
 
 MSAA uses the standard Direct3D sample positions for 2, 4 and 8 samples (in 1/16 pixel from
 the pixel centre); depth and triangle id are kept per sample.
@@ -49,15 +56,21 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from softrice import validation
+from softrice import parallel, validation
+from softrice.parallel import borrow, claim
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS  # fixed-point units per pixel
 HALF_PIXEL = SUBPIXEL // 2
 TILE = 64  # tile edge in pixels
 BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
+BLOCK = 4096  # vertices or triangles a thread claims at a time (softrice/parallel.py)
+# Fewer vertices or triangles than this are set up on the calling thread alone: waking the
+# pool's threads costs about as much as they would save (see _run)
+PARALLEL_ITEMS = 8 * BLOCK
+RESOLVE_ROWS = 4  # rows of the resolve a thread claims at a time
 NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
@@ -249,27 +262,43 @@ def _project(x, y, z, w, width, height):
     return fx, fy, d, q
 
 
-@njit(cache=True, parallel=True)
-def _project_vertices(clip, width, height, gx, gy, fx, fy, fz, fq, code):
-    for i in prange(clip.shape[0]):
-        x, y, z, w = clip[i, 0], clip[i, 1], clip[i, 2], clip[i, 3]
-        c = _outcode(x, y, z, w, gx, gy)
-        code[i] = c
-        if c == 0:
-            fx[i], fy[i], fz[i], fq[i] = _project(x, y, z, w, width, height)
+@njit(cache=True, nogil=True)
+def _project_vertices(queue, clip, width, height, gx, gy, fx, fy, fz, fq, code):
+    """Outcode of every vertex and, inside every plane, its window position, depth and
+    1/w; blocks of ``BLOCK`` vertices claimed from ``queue`` (run by :func:`parallel.run`)."""
+    clip, fx, fy, fz, fq = borrow(clip), borrow(fx), borrow(fy), borrow(fz), borrow(fq)
+    code = borrow(code)
+    n = clip.shape[0]
+    while True:
+        lo = claim(queue) * BLOCK
+        if lo >= n:
+            return
+        for i in range(lo, min(lo + BLOCK, n)):
+            x, y, z, w = clip[i, 0], clip[i, 1], clip[i, 2], clip[i, 3]
+            c = _outcode(x, y, z, w, gx, gy)
+            code[i] = c
+            if c == 0:
+                fx[i], fy[i], fz[i], fq[i] = _project(x, y, z, w, width, height)
 
 
-@njit(cache=True, parallel=True)
-def _classify(faces, code, status):
-    # 0 = outside one plane (dropped), 1 = inside every plane, 2 = needs clipping
-    for t in prange(faces.shape[0]):
-        c0, c1, c2 = code[faces[t, 0]], code[faces[t, 1]], code[faces[t, 2]]
-        if c0 & c1 & c2:
-            status[t] = 0
-        elif c0 | c1 | c2:
-            status[t] = 2
-        else:
-            status[t] = 1
+@njit(cache=True, nogil=True)
+def _classify(queue, faces, code, status):
+    """Status of every triangle from its corners' outcodes: 0 outside one plane (dropped),
+    1 inside every plane, 2 needs clipping; blocks of ``BLOCK`` claimed from ``queue``."""
+    faces, code, status = borrow(faces), borrow(code), borrow(status)
+    m = faces.shape[0]
+    while True:
+        lo = claim(queue) * BLOCK
+        if lo >= m:
+            return
+        for t in range(lo, min(lo + BLOCK, m)):
+            c0, c1, c2 = code[faces[t, 0]], code[faces[t, 1]], code[faces[t, 2]]
+            if c0 & c1 & c2:
+                status[t] = 0
+            elif c0 | c1 | c2:
+                status[t] = 2
+            else:
+                status[t] = 1
 
 
 @njit(cache=True)
@@ -377,44 +406,53 @@ def _corners(s, faces, clip_v):
 # --------------------------------------------------------------------------------------
 
 
-@njit(cache=True, parallel=True)
-def _setup(faces, clip_v, status, fx, fy, fz, cull, max_offset, width, height, bbox, tri_xy,
-           tri_z):  # fmt: skip
+@njit(cache=True, nogil=True)
+def _setup(queue, faces, clip_v, status, fx, fy, fz, cull, max_offset, width, height, bbox,
+           tri_xy, tri_z):  # fmt: skip
     """Pixel bounding box per triangle; bbox[s, 0] = -1 marks dropped, culled or empty ones.
 
     cull: 0 none, 1 back, 2 front. Front faces are CCW in NDC, i.e. negative area with
     y pointing down in window space. Each drawn triangle's corners are also copied, in
     clockwise order on screen, into ``tri_xy[s]`` (x0, y0, x1, y1, x2, y2 in fixed point)
     and ``tri_z[s]`` (window depths): the tiles then read one row per triangle, in order,
-    instead of gathering its vertices from all over the vertex arrays.
+    instead of gathering its vertices from all over the vertex arrays. Blocks of ``BLOCK``
+    triangles are claimed from ``queue``.
     """
+    faces, clip_v, status, fx = borrow(faces), borrow(clip_v), borrow(status), borrow(fx)
+    fy, fz = borrow(fy), borrow(fz)
+    bbox, tri_xy, tri_z = borrow(bbox), borrow(tri_xy), borrow(tri_z)
     m = faces.shape[0]
-    for s in prange(m + clip_v.shape[0]):
-        if s < m and status[s] != 1:  # outside, or replaced by its clipped fan
-            bbox[s, 0] = -1
-            continue
-        i0, i1, i2 = _corners(s, faces, clip_v)
-        x0, y0, x1, y1, x2, y2 = fx[i0], fy[i0], fx[i1], fy[i1], fx[i2], fy[i2]
-        area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
-        if area == 0 or (cull == 1 and area > 0) or (cull == 2 and area < 0):
-            bbox[s, 0] = -1
-            continue
-        # pixel j's samples lie at x = 256 j + 128 + offset, |offset| <= max_offset
-        c0 = (min(x0, x1, x2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) // SUBPIXEL
-        c1 = (max(x0, x1, x2) - HALF_PIXEL + max_offset) // SUBPIXEL
-        r0 = (min(y0, y1, y2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) // SUBPIXEL
-        r1 = (max(y0, y1, y2) - HALF_PIXEL + max_offset) // SUBPIXEL
-        c0, r0 = max(c0, 0), max(r0, 0)
-        c1, r1 = min(c1, width - 1), min(r1, height - 1)
-        if c0 > c1 or r0 > r1:
-            bbox[s, 0] = -1
-            continue
-        bbox[s, 0], bbox[s, 1], bbox[s, 2], bbox[s, 3] = c0, r0, c1, r1
-        if area < 0:  # make the winding clockwise on screen, so that inside means E >= 0
-            i1, i2 = i2, i1
-        tri_xy[s, 0], tri_xy[s, 1], tri_xy[s, 2] = fx[i0], fy[i0], fx[i1]
-        tri_xy[s, 3], tri_xy[s, 4], tri_xy[s, 5] = fy[i1], fx[i2], fy[i2]
-        tri_z[s, 0], tri_z[s, 1], tri_z[s, 2] = fz[i0], fz[i1], fz[i2]
+    n = m + clip_v.shape[0]
+    while True:
+        lo = claim(queue) * BLOCK
+        if lo >= n:
+            return
+        for s in range(lo, min(lo + BLOCK, n)):
+            if s < m and status[s] != 1:  # outside, or replaced by its clipped fan
+                bbox[s, 0] = -1
+                continue
+            i0, i1, i2 = _corners(s, faces, clip_v)
+            x0, y0, x1, y1, x2, y2 = fx[i0], fy[i0], fx[i1], fy[i1], fx[i2], fy[i2]
+            area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+            if area == 0 or (cull == 1 and area > 0) or (cull == 2 and area < 0):
+                bbox[s, 0] = -1
+                continue
+            # pixel j's samples lie at x = 256 j + 128 + offset, |offset| <= max_offset
+            c0 = (min(x0, x1, x2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) // SUBPIXEL
+            c1 = (max(x0, x1, x2) - HALF_PIXEL + max_offset) // SUBPIXEL
+            r0 = (min(y0, y1, y2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) // SUBPIXEL
+            r1 = (max(y0, y1, y2) - HALF_PIXEL + max_offset) // SUBPIXEL
+            c0, r0 = max(c0, 0), max(r0, 0)
+            c1, r1 = min(c1, width - 1), min(r1, height - 1)
+            if c0 > c1 or r0 > r1:
+                bbox[s, 0] = -1
+                continue
+            bbox[s, 0], bbox[s, 1], bbox[s, 2], bbox[s, 3] = c0, r0, c1, r1
+            if area < 0:  # make the winding clockwise on screen, so that inside means E >= 0
+                i1, i2 = i2, i1
+            tri_xy[s, 0], tri_xy[s, 1], tri_xy[s, 2] = fx[i0], fy[i0], fx[i1]
+            tri_xy[s, 3], tri_xy[s, 4], tri_xy[s, 5] = fy[i1], fx[i2], fy[i2]
+            tri_z[s, 0], tri_z[s, 1], tri_z[s, 2] = fz[i0], fz[i1], fz[i2]
 
 
 @njit(cache=True)
@@ -449,13 +487,18 @@ def _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count, fill, ite
                     fill[tile] += 1
 
 
-@njit(cache=True, parallel=True)
-def _bin_chunks(bbox, status, clip_first, nsub, tiles_x, count, fill, items):
-    """One pass of :func:`_bin` over its chunks of triangles, chunk c in parallel iteration
-    c: counts per tile into ``count[c]`` (``fill.shape[1] == 0``), or the lists."""
+@njit(cache=True, nogil=True)
+def _bin_chunks(queue, bbox, status, clip_first, nsub, tiles_x, count, fill, items):
+    """One pass of :func:`_bin` over its chunks of triangles, chunk c claimed from ``queue``
+    as block c: counts per tile into ``count[c]`` (``fill.shape[1] == 0``), or the lists."""
+    bbox, status, clip_first, nsub = borrow(bbox), borrow(status), borrow(clip_first), borrow(nsub)
+    count, fill, items = borrow(count), borrow(fill), borrow(items)
     n_chunks = count.shape[0]
     size = (status.size + n_chunks - 1) // n_chunks
-    for c in prange(n_chunks):
+    while True:
+        c = claim(queue)
+        if c >= n_chunks:
+            return
         t0, t1 = c * size, min(status.size, (c + 1) * size)
         _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count[c], fill[c], items)
 
@@ -466,14 +509,14 @@ def _bin(bbox, status, clip_first, nsub, tiles_x, tiles_y, n_chunks):
     list holds chunk 0's entries first, then chunk 1's, ..., so the order is the same for
     any thread count."""
     count = np.zeros((n_chunks, tiles_x * tiles_y), np.int64)
-    _bin_chunks(bbox, status, clip_first, nsub, tiles_x, count, count[:, :0],
-                np.zeros(0, np.int32))  # fmt: skip
+    _run(_bin_chunks, len(bbox), bbox, status, clip_first, nsub, tiles_x, count, count[:, :0],
+         np.zeros(0, np.int32))  # fmt: skip
     start = np.zeros(count.shape[1] + 1, np.int64)
     np.cumsum(count.sum(axis=0), out=start[1:])
     # chunk c's entries of a tile follow those of the chunks before it
     fill = start[:-1] + np.cumsum(count, axis=0) - count
     items = np.empty(start[-1], np.int32)
-    _bin_chunks(bbox, status, clip_first, nsub, tiles_x, count, fill, items)
+    _run(_bin_chunks, len(bbox), bbox, status, clip_first, nsub, tiles_x, count, fill, items)
     return start, items
 
 
@@ -528,19 +571,31 @@ def _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, n):
     return lo, hi
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _raster_tiles(
-    start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width, height, depth, sub_id, count,
+    queue, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width, height, depth, sub_id,
+    count,
 ):  # fmt: skip
     """Rasterize every tile's list into `depth`/`sub_id` (or, with count.size > 0, only
-    count covering triangles per sample), one tile per parallel iteration. Tiles own
-    disjoint pixels: no races. The loop is kept apart from its body, :func:`_raster_tile`,
-    because Numba's parallel passes cost compile time in proportion to the code they see.
+    count covering triangles per sample), tiles claimed from ``queue`` one at a time: a
+    thread slowed by another program takes fewer of them. Tiles own disjoint pixels: no
+    races.
     """
-    for tile in prange(start.size - 1):
-        # np.int64: the parallel loop's index is unsigned, so that one signature is compiled
-        _raster_tile(np.int64(tile), start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width,
-                     height, depth, sub_id, count)  # fmt: skip
+    start, items, tri_xy, tri_z = borrow(start), borrow(items), borrow(tri_xy), borrow(tri_z)
+    bbox = borrow(bbox)
+    ox, oy, depth, sub_id = borrow(ox), borrow(oy), borrow(depth), borrow(sub_id)
+    count = borrow(count)
+    n_tiles = start.size - 1
+    tiles_y = n_tiles // tiles_x
+    while True:
+        k = claim(queue)
+        if k >= n_tiles:
+            return
+        # down the columns of tiles: the tiles drawn at the same time are one above the
+        # other, and share no cache line (side by side, they would share one per row)
+        tile = (k % tiles_y) * tiles_x + k // tiles_y
+        _raster_tile(tile, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width, height,
+                     depth, sub_id, count)  # fmt: skip
 
 
 @njit(cache=True)
@@ -712,33 +767,42 @@ def _raster_columns(s, j, e, a, b, d, plane, box, depth, sub_id, count):
 # --------------------------------------------------------------------------------------
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _resolve(sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
+@njit(cache=True, nogil=True, error_model="numpy")
+def _resolve(queue, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
     """Triangle ids per sample (``triangle.size == 0``: they are ``sub_id`` as they are) and
-    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none)."""
+    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none); blocks of
+    ``RESOLVE_ROWS`` rows claimed from ``queue``."""
+    sub_id, faces, clip_v = borrow(sub_id), borrow(faces), borrow(clip_v)
+    clip_orig = borrow(clip_orig)
+    fx, fy, fq, vb, triangle = borrow(fx), borrow(fy), borrow(fq), borrow(vb), borrow(triangle)
+    bary = borrow(bary)
     n_samples, height, width = sub_id.shape
     m = faces.shape[0]
-    for row in prange(height):
-        if triangle.size > 0:
-            for j in range(n_samples):
-                for col in range(width):
-                    s = sub_id[j, row, col]
-                    triangle[j, row, col] = s if s < m else clip_orig[s - m]
-        if bary.size == 0:
-            continue
-        # the divisions run in SIMD and store the three barycentrics interleaved
-        row_bary = bary[row]
-        col = 0
-        while col < width:  # one run of pixels of the same triangle at a time
-            s = sub_id[0, row, col]
-            end = col + 1
-            while end < width and sub_id[0, row, end] == s:
-                end += 1
-            if s < 0:
-                row_bary[col:end] = np.nan
-            else:
-                _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
-            col = end
+    while True:
+        r0 = claim(queue) * RESOLVE_ROWS
+        if r0 >= height:
+            return
+        for row in range(r0, min(r0 + RESOLVE_ROWS, height)):
+            if triangle.size > 0:
+                for j in range(n_samples):
+                    for col in range(width):
+                        s = sub_id[j, row, col]
+                        triangle[j, row, col] = s if s < m else clip_orig[s - m]
+            if bary.size == 0:
+                continue
+            row_bary = bary[row]
+            col = 0
+            while col < width:  # one run of pixels of the same triangle at a time
+                s = sub_id[0, row, col]
+                end = col + 1
+                while end < width and sub_id[0, row, end] == s:
+                    end += 1
+                if s < 0:
+                    row_bary[col:end] = np.nan
+                else:
+                    _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0,
+                              row_bary)  # fmt: skip
+                col = end
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -872,6 +936,17 @@ class _Setup:
     stats: dict[str, int]
 
 
+def _run(kernel, items, *args) -> None:
+    """``parallel.run(kernel, *args)`` for a kernel over ``items`` vertices or triangles, or
+    the kernel on this thread alone (one queue, every block) when there are fewer than
+    ``PARALLEL_ITEMS``: a parallel call returns a tenth of a millisecond or so after its
+    last block, the time a thread takes to set up ~10^4 triangles."""
+    if items < PARALLEL_ITEMS:
+        kernel(parallel.new_queue(), *args)
+    else:
+        parallel.run(kernel, *args)
+
+
 def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
     """Stages 1 to 3 and binning: clip, project, set up and bin every triangle."""
     gx, gy = guard_band(width, height)
@@ -879,9 +954,9 @@ def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
     fx, fy = np.zeros(n, np.int64), np.zeros(n, np.int64)
     fz, fq = np.zeros(n, np.float64), np.zeros(n, np.float64)
     code = np.zeros(n, np.int32)
-    _project_vertices(clip, width, height, gx, gy, fx, fy, fz, fq, code)
+    _run(_project_vertices, n, clip, width, height, gx, gy, fx, fy, fz, fq, code)
     status = np.empty(m, np.int8)
-    _classify(faces, code, status)
+    _run(_classify, m, faces, code, status)
     vx, vy, vz, vq, vb, clip_v, clip_orig, nsub, clip_first = _clip_triangles(
         clip, faces, code, status, width, height, gx, gy
     )
@@ -894,8 +969,8 @@ def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
     # fixed-point coordinates are below 2**29 (WINDOW_LIMIT): int32 holds them
     tri_xy, tri_z = np.empty((len(bbox), 6), np.int32), np.empty((len(bbox), 3), np.float64)
     max_offset = int(max(np.abs(ox).max(), np.abs(oy).max()))
-    _setup(faces, clip_v, status, fx, fy, fz, CULL_MODES.index(cull), max_offset, width, height,
-           bbox, tri_xy, tri_z)  # fmt: skip
+    _run(_setup, len(bbox), faces, clip_v, status, fx, fy, fz, CULL_MODES.index(cull),
+         max_offset, width, height, bbox, tri_xy, tri_z)  # fmt: skip
     tiles_x, tiles_y = -(-width // TILE), -(-height // TILE)
     start, items = _bin(bbox, status, clip_first, nsub, tiles_x, tiles_y, BIN_CHUNKS)
     stats = {
@@ -911,9 +986,9 @@ def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
 
 
 def _run_tiles(st: _Setup, width, height, depth, sub_id, count) -> None:
-    _raster_tiles(
-        st.start, st.items, st.tri_xy, st.tri_z, st.bbox, st.ox, st.oy, -(-width // TILE),
-        width, height, depth, sub_id, count,
+    parallel.run(
+        _raster_tiles, st.start, st.items, st.tri_xy, st.tri_z, st.bbox, st.ox, st.oy,
+        -(-width // TILE), width, height, depth, sub_id, count,
     )  # fmt: skip
 
 
@@ -1036,8 +1111,9 @@ def rasterize(
         t2 = time.perf_counter()
         if ids and (clipped or bary):
             # without clipping, drawn ids are the input face ids: no copy needed
-            _resolve(sub_id, st.faces, st.clip_v, st.clip_orig, st.fx, st.fy, st.fq, st.vb,
-                     st.ox[0], st.oy[0], triangle if clipped else sub_id[:0], bary_buf)  # fmt: skip
+            parallel.run(_resolve, sub_id, st.faces, st.clip_v, st.clip_orig, st.fx, st.fy, st.fq,
+                         st.vb, st.ox[0], st.oy[0], triangle if clipped else sub_id[:0],
+                         bary_buf)  # fmt: skip
         t3 = time.perf_counter()
     timings.update(setup=t1 - t0, raster=t2 - t1, resolve=t3 - t2)
     triangle = triangle if ids else None

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 import pytest
 
+from softrice import raster
 from softrice.raster import coverage_count, rasterize
 
 
@@ -87,3 +88,20 @@ def test_depth_only_ids_only_and_coverage_bits_are_pinned(case, threads):
     assert depth.triangle is None and depth.bary is None and ids.bary is None
     got = digest(depth.depth, ids.depth, ids.triangle, count)
     assert got == DEPTH_ONLY[case]
+
+
+@pytest.mark.parametrize("threads", _threads())
+def test_bits_are_pinned_over_many_blocks_of_every_stage(threads):
+    """A soup large enough that every parallel stage runs on all threads, in several blocks
+    (vertices and triangles past ``PARALLEL_ITEMS``, 24 tiles of a 331 x 197 target, 50
+    blocks of resolve rows), with 2x MSAA. Pinned from main at commit 760c2b9 (its prange
+    loops); each thread count must give these bits."""
+    clip, faces = triangle_soup(5, 27001)
+    assert min(len(clip), len(faces)) >= raster.PARALLEL_ITEMS
+    kw = {"samples": 2, "threads": threads}
+    r = rasterize(clip, faces, 331, 197, **kw)
+    depth = rasterize(clip, faces, 331, 197, bary=False, ids=False, **kw)
+    count = coverage_count(clip, faces, 331, 197, **kw)
+    assert r.stats["clipped"] > 0 and r.stats["drawn"] > len(faces) // 2
+    assert digest(r.depth, r.triangle, r.bary) == "0b7eb57333d89d18"
+    assert digest(count, depth.depth) == "a46895f939ff0bab"
