@@ -3,6 +3,8 @@ a slowed thread takes fewer blocks, and errors reach the caller."""
 
 from __future__ import annotations
 
+import sys
+
 import numba
 import numpy as np
 import pytest
@@ -128,3 +130,46 @@ def test_threads_follow_numba_and_are_one_inside_the_pool():
         assert parallel.threads() == 1
     assert parallel.threads() == numba.get_num_threads()
     assert parallel._workers().submit(parallel.threads).result() == 1
+
+
+@njit(nogil=True)
+def _reverse_rows_borrowed(queue, a, out):
+    """Each claimed row of ``a`` written reversed into ``out`` through views of borrowed
+    arrays (a row view and a reversed slice per row)."""
+    a, out = parallel.borrow(a), parallel.borrow(out)
+    while True:
+        i = claim(queue)
+        if i >= a.shape[0]:
+            return
+        row = a[i]
+        out[i, :] = row[::-1]
+
+
+@pytest.mark.parametrize("n_threads", [1, 2])
+def test_borrowed_arrays_are_the_arrays_themselves(n_threads):
+    """Views of a borrowed array read and write the caller's memory (odd sizes, strided and
+    read-only inputs) and leave the caller's arrays intact, references and all."""
+    if n_threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("needs 2 Numba threads")
+    rng = np.random.default_rng(7)
+    a = rng.integers(-1000, 1000, (37, 23)).astype(np.float64)[:, ::2]  # strided
+    a.flags.writeable = False
+    out = np.zeros_like(a)
+    with _with_threads(n_threads):
+        run(_reverse_rows_borrowed, a, out)  # compiles: the compiler may keep references
+        np.testing.assert_array_equal(out, a[:, ::-1])
+        out[:] = 0
+        before = sys.getrefcount(a), sys.getrefcount(out)
+        for _ in range(3):
+            run(_reverse_rows_borrowed, a, out)
+    np.testing.assert_array_equal(out, a[:, ::-1])
+    assert (sys.getrefcount(a), sys.getrefcount(out)) == before
+
+
+def test_borrow_takes_arrays_only():
+    @njit
+    def borrow_a_number(x):
+        return parallel.borrow(x)
+
+    with pytest.raises(numba.TypingError):
+        borrow_a_number(1.0)
