@@ -1,0 +1,105 @@
+"""Two versions of ``softrice/raster.py`` in one process, quiet and with a core busy.
+
+Usage::
+
+    git show main:softrice/raster.py > /tmp/raster_before.py
+    python benchmarks/load_ab.py /tmp/raster_before.py [--rows sphere-80k,sushi-bar]
+                                 [--size 1024] [--reps 5] [--rounds 4] [--busy 1]
+                                 [--pin-busy CPU]
+
+The file given is imported as a module of its own next to the installed ``softrice.raster``
+(as ``benchmarks/raster_ab.py`` does). Both rasterize the same workload with every Numba
+thread, in rounds that alternate the condition (quiet; ``--busy`` processes spinning a Python
+loop, pinned to one CPU with ``--pin-busy`` so that one of softrice's threads surely shares its
+core) and, within a condition, the two versions (the order swaps every round), so that both
+see the same minutes of the machine. Printed per row and call: the median wall-clock ms of
+each version per condition, its slowdown (loaded / quiet) and after / before. This is the
+tightest A/B of a scheduling change on a machine that other work also loads;
+``benchmarks/under_load.py`` compares one version against llvmpipe instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import common  # noqa: E402
+from raster_ab import CALLS, load, same  # noqa: E402
+from under_load import BUSY_LOOP, start_busy, stop_busy  # noqa: E402
+
+
+def start_pinned(n: int, cpu: int) -> list[subprocess.Popen]:
+    """``n`` busy processes that may only run on ``cpu``."""
+    pin = lambda: os.sched_setaffinity(0, {cpu})  # noqa: E731
+    return [subprocess.Popen([sys.executable, "-c", BUSY_LOOP], preexec_fn=pin) for _ in range(n)]
+
+
+def measure(versions: dict, clip, faces, kw: dict, args) -> dict[str, dict[str, list[float]]]:
+    """Per version and condition, the median seconds of each round's ``reps`` calls."""
+    out = {k: {"quiet": [], "loaded": []} for k in versions}
+    size = args.size
+    for r in range(args.rounds):
+        for condition in ("quiet", "loaded"):
+            busy = []
+            if condition == "loaded":
+                pinned = args.pin_busy is not None
+                busy = start_pinned(args.busy, args.pin_busy) if pinned else start_busy(args.busy)
+            try:
+                order = list(versions) if r % 2 == 0 else list(versions)[::-1]
+                for k in order:
+                    call = lambda m=versions[k]: m.rasterize(clip, faces, size, size, **kw)  # noqa: E731
+                    out[k][condition].append(
+                        statistics.median(common.time_reps(call, args.reps, warmup=1))
+                    )
+            finally:
+                stop_busy(busy)
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("before", help="path of the older raster.py")
+    p.add_argument("--rows", default="sphere-80k,sushi-bar")
+    p.add_argument("--size", type=int, default=1024)
+    p.add_argument("--reps", type=int, default=5)
+    p.add_argument("--rounds", type=int, default=4)
+    p.add_argument("--busy", type=int, default=1)
+    p.add_argument("--pin-busy", type=int, help="the CPU the busy processes may run on")
+    args = p.parse_args()
+    from softrice import raster as after
+
+    versions = {"before": load(args.before), "after": after}
+    pin = "" if args.pin_busy is None else f" on CPU {args.pin_busy}"
+    print(f"threads: {numba.get_num_threads()}, busy processes when loaded: {args.busy}{pin}, "
+          f"load average at start: {common.load_average()}", flush=True)  # fmt: skip
+    print("| row | call | before quiet ms | after quiet ms | before loaded ms | after loaded ms "
+          "| before slowdown | after slowdown | after / before quiet | after / before loaded "
+          "| same bits |")  # fmt: skip
+    print("| --- " * 11 + "|")
+    for row in args.rows.split(","):
+        clip, faces = common.build_workload(row)
+        for call, kw in CALLS.items():
+            size = args.size
+            results = [m.rasterize(clip, faces, size, size, **kw) for m in versions.values()]
+            t = measure(versions, clip, faces, kw, args)
+            med = {(k, c): 1e3 * statistics.median(t[k][c]) for k in t for c in t[k]}
+            cells = [med[k, c] for c in ("quiet", "loaded") for k in ("before", "after")]
+            slow = [med[k, "loaded"] / med[k, "quiet"] for k in ("before", "after")]
+            ratio = [med["after", c] / med["before", c] for c in ("quiet", "loaded")]
+            print(f"| {row} | {call} | " + " | ".join(f"{c:.1f}" for c in cells)
+                  + " | " + " | ".join(f"{s:.2f}x" for s in slow)
+                  + " | " + " | ".join(f"{x:.2f}" for x in ratio)
+                  + f" | {'yes' if same(*results) else 'NO'} |", flush=True)  # fmt: skip
+    print(f"load average at end: {common.load_average()}")
+
+
+if __name__ == "__main__":
+    main()
