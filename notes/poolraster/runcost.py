@@ -1,0 +1,46 @@
+"""Scratch (poolraster): the round trip of an empty parallel call, median of 2000.
+
+    python notes/poolraster/runcost.py
+
+``run``: parallel.run of a kernel that claims nothing, on numba.get_num_threads() threads;
+``prange``: an njit(parallel=True) loop of 2 iterations; ``direct``: the kernel called on
+this thread alone.
+"""
+
+import time
+
+import numpy as np
+from numba import njit, prange
+
+from softrice import parallel
+from softrice.parallel import claim
+
+
+@njit(nogil=True)
+def nothing(queue, out):
+    while claim(queue) < 0:
+        pass
+
+
+@njit(parallel=True)
+def two(out):
+    for i in prange(2):
+        out[i] = 1
+
+
+out = np.zeros(2)
+calls = {
+    "run": lambda: parallel.run(nothing, out),
+    "prange": lambda: two(out),
+    "direct": lambda: nothing(parallel.new_queue(), out),
+}
+for name, call in calls.items():
+    for _ in range(50):
+        call()
+    ts = []
+    for _ in range(2000):
+        t = time.perf_counter()
+        call()
+        ts.append(time.perf_counter() - t)
+    ts.sort()
+    print(f"{name}: median {1e6 * ts[1000]:.1f} us, p90 {1e6 * ts[1800]:.1f} us")
