@@ -24,8 +24,8 @@ from softrice.parallel import borrow  # noqa: E402
 from softrice.raster import _bary_run  # noqa: E402
 
 
-@njit(parallel=True, error_model="numpy")
-def with_prange(sub_id, faces, clip_v, fx, fy, fq, vb, ox0, oy0, bary):
+def _rows(sub_id, faces, clip_v, fx, fy, fq, vb, ox0, oy0, bary):
+    """The resolve's barycentrics (prange is range outside a parallel=True kernel)."""
     width = sub_id.shape[2]
     for row in prange(sub_id.shape[1]):
         row_bary = bary[row]
@@ -42,25 +42,9 @@ def with_prange(sub_id, faces, clip_v, fx, fy, fq, vb, ox0, oy0, bary):
             col = end
 
 
-def _serial(sub_id, faces, clip_v, fx, fy, fq, vb, ox0, oy0, bary):
-    width = sub_id.shape[2]
-    for row in range(sub_id.shape[1]):
-        row_bary = bary[row]
-        col = 0
-        while col < width:
-            s = sub_id[0, row, col]
-            end = col + 1
-            while end < width and sub_id[0, row, end] == s:
-                end += 1
-            if s < 0:
-                row_bary[col:end] = np.nan
-            else:
-                _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0, row_bary)
-            col = end
-
-
-serial = njit(nogil=True, error_model="numpy")(_serial)
-_inner = njit(error_model="numpy", inline="always")(_serial)
+with_prange = njit(parallel=True, error_model="numpy")(_rows)
+serial = njit(nogil=True, error_model="numpy")(_rows)
+_inner = njit(error_model="numpy", inline="always")(_rows)
 
 
 @njit(nogil=True, error_model="numpy")
