@@ -30,7 +30,7 @@ References: OpenMP Architecture Review Board, *OpenMP Application Programming In
 the ``schedule`` clause of worksharing loops (static and dynamic schedules); M. Herlihy and
 N. Shavit, *The Art of Multiprocessor Programming*, 2nd ed., 2020, ch. 5 (fetch-and-add).
 Used by the rasterizer (``softrice/raster.py``: its tiles are such blocks), which
-lessons/01_triangles.py introduces.
+lessons/01_triangles.py introduces, and the frame's stages.
 """
 
 from __future__ import annotations
