@@ -36,6 +36,7 @@ from softrice.obscurance import area_sampling as AS  # noqa: E402
 from softrice.obscurance import default_radius  # noqa: E402
 from softrice.obscurance import mbvo as M  # noqa: E402
 from softrice.obscurance._common import pixel_radius  # noqa: E402
+from softrice.parallel import run  # noqa: E402
 from softrice.pipeline import PRESETS  # noqa: E402
 
 SUMS = ("double-double", "fixed")
@@ -58,11 +59,11 @@ def _kernels(d: np.ndarray, radius: float, fov: float, sums: str) -> tuple[float
     h, w, n = ch.shape
     if sums == "fixed":
         scale, table = AS.fixed_point_scales(ch), np.zeros((h + 1, w + 1, n), np.int64)
-        sat = _cpu(lambda: AS._fixed_sat_kernel(ch, scale, table))
-        return sat, _cpu(lambda: AS._fixed_box_kernel(ch, scale, table, half, out))
+        sat = _cpu(lambda: AS._fixed_sat(ch, scale, table))
+        return sat, _cpu(lambda: run(AS._fixed_box_kernel, ch, scale, table, half, out))
     hi, lo = np.zeros((h + 1, w + 1, n)), np.zeros((h + 1, w + 1, n))
-    sat = _cpu(lambda: AS._sat_kernel(ch, hi, lo))
-    return sat, _cpu(lambda: AS._box_kernel(ch, hi, lo, half, out))
+    sat = _cpu(lambda: AS._sat(ch, hi, lo))
+    return sat, _cpu(lambda: run(AS._box_kernel, ch, hi, lo, half, out))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -10,8 +10,26 @@ from __future__ import annotations
 
 import os
 
+import numba
+import pytest
 from hypothesis import settings
 
 settings.register_profile("repeatable", derandomize=True, database=None)
 settings.register_profile("explore", max_examples=500)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
+
+
+@pytest.fixture
+def at_threads():
+    """``at_threads(n, fn, *args, **kwargs)``: ``fn``'s result with Numba's thread count set
+    to ``n`` (which ``softrice.parallel.run`` uses), restored afterwards."""
+
+    def call(n, fn, *args, **kwargs):
+        previous = numba.get_num_threads()
+        numba.set_num_threads(n)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            numba.set_num_threads(previous)
+
+    return call

@@ -303,6 +303,46 @@ def test_sat_is_the_same_for_any_thread_count():
     np.testing.assert_array_equal(AS.area_sampling(z, 0.3, FOV, footprint="sat"), one)
 
 
+def test_summed_area_tables_equal_exact_prefix_sums_at_any_thread_count(at_threads):
+    """The tables' passes claim rows, then blocks of ``_SAT_BLOCK`` columns
+    (``softrice.parallel``): at an odd width of three blocks and a partial one, the int64
+    table is NumPy's cumulative sums of the fixed-point values and the double-double
+    table's leading part is each prefix sum correctly rounded (``math.fsum``), at every
+    thread count."""
+    h, w = 9, 3 * AS._SAT_BLOCK + 7
+    rng = np.random.default_rng(21)
+    chans = np.stack([rng.uniform(size=(h, w)), rng.normal(size=(h, w)) * 1e3], axis=-1)
+    scale = AS.fixed_point_scales(chans)
+    y = chans * scale
+    fixed = np.floor(y) + (y - np.floor(y) >= 0.5)  # round half up, as _to_fixed
+    exact = np.zeros((h + 1, w + 1, 2), np.int64)
+    exact[1:, 1:] = np.cumsum(np.cumsum(fixed.astype(np.int64), axis=0), axis=1)
+    correctly_rounded = np.zeros((h + 1, w + 1, 2))
+    for i in range(1, h + 1):
+        for j in range(1, w + 1):
+            for c in range(2):
+                correctly_rounded[i, j, c] = math.fsum(chans[:i, :j, c].ravel())
+    for n in range(1, numba.config.NUMBA_NUM_THREADS + 1):
+        table = np.zeros((h + 1, w + 1, 2), np.int64)
+        at_threads(n, AS._fixed_sat, chans, scale, table)
+        np.testing.assert_array_equal(table, exact)
+        hi, lo = np.zeros((h + 1, w + 1, 2)), np.zeros((h + 1, w + 1, 2))
+        at_threads(n, AS._sat, chans, hi, lo)
+        np.testing.assert_array_equal(hi, correctly_rounded)
+
+
+@pytest.mark.parametrize("sums", AS.SUMS)
+def test_box_means_are_the_same_for_any_thread_count(at_threads, sums):
+    h, w = 13, 3 * AS._SAT_BLOCK + 7
+    rng = np.random.default_rng(22)
+    chans = odd_channels(rng, h, w)
+    a = rng.choice([0.25, 1.0, 2.75, 40.0, np.nan], size=(h, w))
+    one = at_threads(1, AS.box_means, chans, a, sums)
+    assert np.isnan(one).any() and np.isfinite(one).any()
+    for n in range(2, numba.config.NUMBA_NUM_THREADS + 1):
+        np.testing.assert_array_equal(at_threads(n, AS.box_means, chans, a, sums), one)
+
+
 def test_box_means_rejects_bad_input():
     with pytest.raises(ValueError, match="half_width"):
         AS.box_means(np.ones((4, 4, 1)), -np.ones((4, 4)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import doctest
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -187,6 +188,26 @@ def test_numba_equals_numpy(dtype, fn):
         assert a.dtype == c.dtype == dtype
         np.testing.assert_array_equal(a, c)  # the same IEEE operations in the same order
         assert np.all(np.isfinite(a)) and np.all((a >= 0) & (a <= 1))
+
+
+def test_the_kernels_are_the_same_for_any_thread_count_and_block(at_threads):
+    """The kernels claim blocks of ``_BLOCK`` texels (``softrice.parallel``): on three blocks
+    and a partial one the numba path equals the NumPy steps at every thread count, and the
+    canonical representation of the whole equals that of its pieces computed one by one."""
+    n = 3 * msm._BLOCK + 5
+    b, z_f, _ = texel_set(n, seed=3)
+    b[::97] = np.nan  # empty texels too
+    for threads in range(1, numba.config.NUMBA_NUM_THREADS + 1):
+        for fn in (msm.hamburger, msm.hausdorff):
+            got = at_threads(threads, fn, b, z_f, alpha=3e-5, method="numba")
+            np.testing.assert_array_equal(got, fn(b, z_f, alpha=3e-5, method="numpy"))
+        z, w = at_threads(threads, msm.canonical_representation, b, z_f, alpha=3e-5)
+        cuts = [0, 1, 4095, 4097, 9000, n]  # pieces across the blocks' boundaries
+        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+            z_piece, w_piece = msm.canonical_representation(b[lo:hi], z_f[lo:hi], alpha=3e-5)
+            np.testing.assert_array_equal(z[lo:hi], z_piece)
+            np.testing.assert_array_equal(w[lo:hi], w_piece)
+        assert np.isnan(w[::97]).all() and np.isfinite(w[1::97]).all()
 
 
 # ------------------------------------------------------------------ float32 against float64

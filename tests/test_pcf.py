@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -135,3 +136,27 @@ def test_pcf_does_not_darken_lit_surfaces_away_from_edges():
         vis = cascade_visibility(g, shadows, scene.light.direction, "pcf", kernel=kernel,
                                  radius=radius)  # fmt: skip
         assert np.mean(vis[lit] < 1.0) < 0.005, (kernel, radius)
+
+
+def test_the_lookup_is_the_same_for_any_thread_count_and_row_by_row(at_threads):
+    """The lookup's rows are blocks claimed by threads (``softrice.parallel``): at an odd
+    size every thread count gives the same bits, and each row equals that row looked up
+    alone (no row skipped, none written twice)."""
+    scene = _box_scene(light=(0.3, -1.0, 0.2))
+    g = sr.render(scene, 97, 61, shadow_filter=None).gbuffer
+    shadows = build_cascades(scene, g, 97 / 61, "sdsm", 2, 256)
+    args = (g.position, g.normal, shadows.index, *shadows.stacked(), scene.light.direction)
+    kw = {"filter": "pcf", "radius": 2.0, "tap": "bilinear", "basis": shadows.basis}
+    one = at_threads(1, pcf.shadow_visibility, *args, **kw)
+    assert 0.0 < np.nanmean(one) < 1.0 and np.any((one > 0) & (one < 1))  # soft edges
+    for n in range(2, numba.config.NUMBA_NUM_THREADS + 1):
+        np.testing.assert_array_equal(at_threads(n, pcf.shadow_visibility, *args, **kw), one)
+    # without the per-pixel rotation (hashed from the pixel's row) a row does not depend on
+    # the others
+    kw["rotate"] = False
+    full = pcf.shadow_visibility(*args, **kw)
+    for r in (0, 30, 60):
+        rows = (a[r : r + 1] for a in args[:3])
+        np.testing.assert_array_equal(
+            pcf.shadow_visibility(*rows, *args[3:], **kw), full[r : r + 1]
+        )

@@ -131,11 +131,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numpy.typing import ArrayLike
 
-from softrice import validation
+from softrice import parallel, validation
 from softrice.obscurance._common import check_radius, check_view_depth, pixel_radius
+from softrice.parallel import claim
 from softrice.shadows.filtering import generate_mipmaps
 
 #: Half-width of the uniform model in units of sigma: the slide's 1 or the moment-matched
@@ -287,12 +288,16 @@ def _bilinear_add(flat, table, k, x0, fx, y0, fy, weight, acc):
         acc[c] += weight * ((1.0 - fy) * top + fy * bot)
 
 
-@njit(cache=True, parallel=True)
-def _lookup_kernel(flat, table, level, tx, fx, ty, fy, out):
+@njit(cache=True, nogil=True)
+def _lookup_kernel(queue, flat, table, level, tx, fx, ty, fy, out):
+    """The trilinear lookup of every pixel into ``out``, rows claimed from ``queue``."""
     height, width = level.shape
     n_ch = flat.shape[1]
-    for i in prange(height):
-        acc = np.empty(n_ch, np.float64)
+    acc = np.empty(n_ch, np.float64)
+    while True:  # a block is one row of pixels
+        i = claim(queue)
+        if i >= height:
+            return
         for j in range(width):
             lv = level[i, j]
             if not (lv == lv):
@@ -321,8 +326,8 @@ def _mip_means(ch: np.ndarray, r_px: np.ndarray, bias: float) -> tuple[np.ndarra
     tx, fx = _interpolation_weights(mip_texel_centres(w, len(levels)), w)
     ty, fy = _interpolation_weights(mip_texel_centres(h, len(levels)), h)
     out = np.empty(ch.shape, np.float64)
-    _lookup_kernel(flat.astype(np.float64), table, np.ascontiguousarray(level), tx, fx, ty, fy,
-                   out)  # fmt: skip
+    parallel.run(_lookup_kernel, flat.astype(np.float64), table, np.ascontiguousarray(level),
+                 tx, fx, ty, fy, out)  # fmt: skip
     return out, level
 
 
@@ -363,29 +368,47 @@ def _dd_add(a_hi, a_lo, b_hi, b_lo):
     return hi, e - (hi - s)
 
 
-#: Columns per task of the SAT's column pass: each task walks down its block of columns a
-#: row at a time, so it reads memory in order (a task per column would stride by a row).
+#: Columns per block of the SAT's column pass: a block walks down its columns a row at a
+#: time, so it reads memory in order (a block per column would stride by a row).
 _SAT_BLOCK = 32
 
 
-@njit(cache=True, parallel=True)
-def _sat_kernel(channels, hi, lo):
-    """Summed-area table of ``channels`` (H, W, C) into ``hi + lo`` (H + 1, W + 1, C), whose
-    entry ``[y, x]`` is the sum over ``[:y, :x]``, as double-double numbers: first the prefix
-    sums of each row (rows in parallel), then those summed down each column (blocks of
-    columns in parallel). Each entry is one fixed sequence of operations, whatever the thread
-    count."""
+def _sat(channels: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
+    """Summed-area table of ``channels`` (H, W, C) into ``hi + lo`` (H + 1, W + 1, C, zeros
+    on entry), whose entry ``[y, x]`` is the sum over ``[:y, :x]``, as double-double numbers:
+    first the prefix sums of each row (rows in parallel), then those summed down each column
+    (blocks of columns in parallel). Each entry is one fixed sequence of operations, whatever
+    the thread count."""
+    parallel.run(_sat_rows, channels, hi, lo)
+    parallel.run(_sat_columns, hi, lo)
+
+
+@njit(cache=True, nogil=True)
+def _sat_rows(queue, channels, hi, lo):
+    """The double-double prefix sums along each row claimed from ``queue`` (``_sat``)."""
     height, width, n_ch = channels.shape
-    for i in prange(height):
+    while True:
+        i = claim(queue)
+        if i >= height:
+            return
         for j in range(width):  # the channels' running sums side by side (hi[i + 1, 0] = 0)
             for c in range(n_ch):
                 hi[i + 1, j + 1, c], lo[i + 1, j + 1, c] = _dd_add(
                     hi[i + 1, j, c], lo[i + 1, j, c], channels[i, j, c], 0.0
                 )
-    for block in prange((width + _SAT_BLOCK - 1) // _SAT_BLOCK):
-        j0 = 1 + block * _SAT_BLOCK
-        j1 = min(j0 + _SAT_BLOCK, width + 1)
-        for i in range(1, height + 1):
+
+
+@njit(cache=True, nogil=True)
+def _sat_columns(queue, hi, lo):
+    """The double-double sums down the ``_SAT_BLOCK`` columns of each block claimed from
+    ``queue`` (``_sat``)."""
+    rows, columns, n_ch = hi.shape
+    while True:
+        j0 = 1 + claim(queue) * _SAT_BLOCK
+        if j0 >= columns:
+            return
+        j1 = min(j0 + _SAT_BLOCK, columns)
+        for i in range(1, rows):
             for j in range(j0, j1):
                 for c in range(n_ch):
                     h, w = _dd_add(hi[i - 1, j, c], lo[i - 1, j, c], hi[i, j, c], lo[i, j, c])
@@ -418,8 +441,8 @@ def _square_pieces(i, j, a, height, width, nx, wx, ny, wy):
     return (x1 - x0) * (y1 - y0)
 
 
-@njit(cache=True, parallel=True)
-def _box_kernel(channels, hi, lo, half, out):
+@njit(cache=True, nogil=True)
+def _box_kernel(queue, channels, hi, lo, half, out):
     """Mean of ``channels`` over the square ``[j + 1/2 -+ a] x [i + 1/2 -+ a]``
     (``a = half[i, j]``) clipped to the screen, each texel weighted by its covered area;
     ``hi + lo`` is the double-double SAT of ``channels``. The square is cut into 3 x 3
@@ -427,20 +450,23 @@ def _box_kernel(channels, hi, lo, half, out):
     rectangle's sum ``B`` comes from four SAT entries, and what is rounded to float64 is
     ``B - n v`` (``n`` texels, ``v`` the pixel's own value, ``n v`` exact by TwoProd): sums of
     deviations from the pixel, small where the footprint is nearly flat and exactly 0 where
-    it is flat."""
+    it is flat. Rows of pixels are the blocks claimed from ``queue``."""
     height, width, n_ch = channels.shape
-    for i in prange(height):
-        nx = np.empty(4, np.int64)
-        ny = np.empty(4, np.int64)
-        wx = np.empty(3)
-        wy = np.empty(3)
-        # SAT differences along x at the 4 y nodes (double-double), every channel at once:
-        # the channels of a table entry are adjacent in memory
-        x_hi = np.empty((4, 3, n_ch))
-        x_lo = np.empty((4, 3, n_ch))
-        v_hi = np.empty(n_ch)  # the pixel's values, split once for TwoProd
-        v_lo = np.empty(n_ch)
-        deviation = np.empty(n_ch)
+    nx = np.empty(4, np.int64)
+    ny = np.empty(4, np.int64)
+    wx = np.empty(3)
+    wy = np.empty(3)
+    # SAT differences along x at the 4 y nodes (double-double), every channel at once:
+    # the channels of a table entry are adjacent in memory
+    x_hi = np.empty((4, 3, n_ch))
+    x_lo = np.empty((4, 3, n_ch))
+    v_hi = np.empty(n_ch)  # the pixel's values, split once for TwoProd
+    v_lo = np.empty(n_ch)
+    deviation = np.empty(n_ch)
+    while True:
+        i = claim(queue)
+        if i >= height:
+            return
         for j in range(width):
             a = half[i, j]
             if not (a == a):
@@ -563,8 +589,8 @@ def _fixed_box_means(channels: np.ndarray, half_width: np.ndarray, peak: np.ndar
     scale[tiny] = 1.0  # placeholder: those channels are replaced below
     table = np.zeros((h + 1, w + 1, n_ch), np.int64)
     out = np.empty(channels.shape)
-    _fixed_sat_kernel(channels, scale, table)
-    _fixed_box_kernel(channels, scale, table, half_width, out)
+    _fixed_sat(channels, scale, table)
+    parallel.run(_fixed_box_kernel, channels, scale, table, half_width, out)
     if tiny.any():
         out[..., tiny] = _double_double_box_means(
             np.ascontiguousarray(channels[..., tiny]), half_width
@@ -578,8 +604,8 @@ def _double_double_box_means(channels: np.ndarray, half_width: np.ndarray) -> np
     out = np.empty(channels.shape)
     hi = np.zeros((h + 1, w + 1, n_ch))
     lo = np.zeros((h + 1, w + 1, n_ch))
-    _sat_kernel(channels, hi, lo)
-    _box_kernel(channels, hi, lo, half_width, out)
+    _sat(channels, hi, lo)
+    parallel.run(_box_kernel, channels, hi, lo, half_width, out)
     return out
 
 
@@ -596,40 +622,63 @@ def _to_fixed(x, scale):
     return np.int64(r)
 
 
-@njit(cache=True, parallel=True)
-def _fixed_sat_kernel(channels, scale, table):
-    """Summed-area table (H + 1, W + 1, C) of the fixed-point channels
-    ``_to_fixed(channels, scale)`` in int64: exact integer sums (``fixed_point_bits``), so
-    any order of additions gives the same table; rows in parallel, then blocks of columns."""
+def _fixed_sat(channels: np.ndarray, scale: np.ndarray, table: np.ndarray) -> None:
+    """Summed-area table ``table`` (H + 1, W + 1, C, zeros on entry) of the fixed-point
+    channels ``_to_fixed(channels, scale)`` in int64: exact integer sums
+    (``fixed_point_bits``), so any order of additions gives the same table; rows in
+    parallel, then blocks of columns."""
+    parallel.run(_fixed_sat_rows, channels, scale, table)
+    parallel.run(_fixed_sat_columns, table)
+
+
+@njit(cache=True, nogil=True)
+def _fixed_sat_rows(queue, channels, scale, table):
+    """The fixed-point prefix sums along each row claimed from ``queue`` (``_fixed_sat``)."""
     height, width, n_ch = channels.shape
-    for i in prange(height):
+    while True:
+        i = claim(queue)
+        if i >= height:
+            return
         for j in range(width):
             for c in range(n_ch):
                 table[i + 1, j + 1, c] = table[i + 1, j, c] + _to_fixed(channels[i, j, c], scale[c])
-    for block in prange((width + _SAT_BLOCK - 1) // _SAT_BLOCK):
-        j0 = 1 + block * _SAT_BLOCK
-        j1 = min(j0 + _SAT_BLOCK, width + 1)
-        for i in range(1, height + 1):
+
+
+@njit(cache=True, nogil=True)
+def _fixed_sat_columns(queue, table):
+    """The sums down the ``_SAT_BLOCK`` columns of each block claimed from ``queue``
+    (``_fixed_sat``)."""
+    rows, columns, n_ch = table.shape
+    while True:
+        j0 = 1 + claim(queue) * _SAT_BLOCK
+        if j0 >= columns:
+            return
+        j1 = min(j0 + _SAT_BLOCK, columns)
+        for i in range(1, rows):
             for j in range(j0, j1):
                 for c in range(n_ch):
                     table[i, j, c] += table[i - 1, j, c]
 
 
-@njit(cache=True, parallel=True)
-def _fixed_box_kernel(channels, scale, table, half, out):
-    """As :func:`_box_kernel` from the int64 table of :func:`_fixed_sat_kernel`: each of the
+@njit(cache=True, nogil=True)
+def _fixed_box_kernel(queue, channels, scale, table, half, out):
+    """As :func:`_box_kernel` from the int64 table of :func:`_fixed_sat`: each of the
     3 x 3 rectangles' deviation ``B - n v`` from the pixel's fixed-point value ``v`` is an
     exact integer (0 where the footprint is flat), rounded once to float64 and weighted; the
-    mean is ``(v + sum of weighted deviations / area) / scale``."""
+    mean is ``(v + sum of weighted deviations / area) / scale``. Rows of pixels are the
+    blocks claimed from ``queue``."""
     height, width, n_ch = channels.shape
-    for i in prange(height):
-        nx = np.empty(4, np.int64)
-        ny = np.empty(4, np.int64)
-        wx = np.empty(3)
-        wy = np.empty(3)
-        x_diff = np.empty((4, 3, n_ch), np.int64)  # table differences along x at the y nodes
-        v = np.empty(n_ch, np.int64)
-        deviation = np.empty(n_ch)
+    nx = np.empty(4, np.int64)
+    ny = np.empty(4, np.int64)
+    wx = np.empty(3)
+    wy = np.empty(3)
+    x_diff = np.empty((4, 3, n_ch), np.int64)  # table differences along x at the y nodes
+    v = np.empty(n_ch, np.int64)
+    deviation = np.empty(n_ch)
+    while True:
+        i = claim(queue)
+        if i >= height:
+            return
         for j in range(width):
             a = half[i, j]
             if not (a == a):

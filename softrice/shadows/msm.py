@@ -113,19 +113,21 @@ Singularity guard (degenerate input), documented with the math:
 (with the same singular-moment guards: one point, two nodes), for expectations
 ``sum_i w_i f(z_i)`` of other functions than the step (MBVO, ``softrice.obscurance.mbvo``).
 
-Two implementations with the same arithmetic: ``method="numba"`` (a ``prange`` kernel, the
-default and faster one) and ``method="numpy"`` (vectorised over ``(..., 4)``, easier to
-step through). They share the branch-free steps (each ``@njit`` leaf's ``.py_func`` runs on
-arrays) and give bit-identical results. Lessons: 10_msm (the algorithm), 11_msm_filtering
-(filtered moments), 12_precision (float32 vs. float64, bias, 16-bit quantization).
+Two implementations with the same arithmetic: ``method="numba"`` (a parallel kernel,
+``softrice.parallel``, the default and faster one) and ``method="numpy"`` (vectorised over
+``(..., 4)``, easier to step through). They share the branch-free steps (each ``@njit``
+leaf's ``.py_func`` runs on arrays) and give bit-identical results. Lessons: 10_msm (the
+algorithm), 11_msm_filtering (filtered moments), 12_precision (float32 vs. float64, bias,
+16-bit quantization).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from softrice import validation
+from softrice import parallel, validation
+from softrice.parallel import claim
 
 METHODS = ("numba", "numpy")
 
@@ -459,17 +461,28 @@ def _hausdorff_scalar(m1, m2, m3, m4, zf, alpha, c):
     return min(max(s, zero), one)
 
 
-@njit(**_JIT, parallel=True)
-def _kernel(b, z_f, alpha, depth_bias, c, hausdorff, out):
-    for i in prange(z_f.shape[0]):
-        m1, m2, m3, m4 = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
-        zf = z_f[i] - depth_bias
-        if not (m1 == m1 and m2 == m2 and m3 == m3 and m4 == m4 and zf == zf):
-            out[i] = c[0] - c[0]  # an empty texel or pixel: lit
-        elif hausdorff:
-            out[i] = _hausdorff_scalar(m1, m2, m3, m4, zf, alpha, c)
-        else:
-            out[i] = _ham_scalar(m1, m2, m3, m4, zf, alpha, c)
+#: Texels (or pixels) per block the parallel kernels claim.
+_BLOCK = 4096
+
+
+@njit(**_JIT, nogil=True)
+def _kernel(queue, b, z_f, alpha, depth_bias, c, hausdorff, out):
+    """The shadow intensity of every fragment into ``out``, blocks of ``_BLOCK`` fragments
+    claimed from ``queue`` (``parallel.run``)."""
+    n = z_f.shape[0]
+    while True:
+        start = claim(queue) * _BLOCK
+        if start >= n:
+            return
+        for i in range(start, min(start + _BLOCK, n)):
+            m1, m2, m3, m4 = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
+            zf = z_f[i] - depth_bias
+            if not (m1 == m1 and m2 == m2 and m3 == m3 and m4 == m4 and zf == zf):
+                out[i] = c[0] - c[0]  # an empty texel or pixel: lit
+            elif hausdorff:
+                out[i] = _hausdorff_scalar(m1, m2, m3, m4, zf, alpha, c)
+            else:
+                out[i] = _ham_scalar(m1, m2, m3, m4, zf, alpha, c)
 
 
 @njit(**_JIT)
@@ -500,17 +513,24 @@ def _canonical_scalar(m1, m2, m3, m4, zp, alpha, c, out_z, out_w):
     out_w[1], out_w[2] = one, zero
 
 
-@njit(**_JIT, parallel=True)
-def _canonical_kernel(b, z_p, alpha, c, out_z, out_w):
-    for i in prange(z_p.shape[0]):
-        m1, m2, m3, m4 = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
-        zp = z_p[i]
-        if not (m1 == m1 and m2 == m2 and m3 == m3 and m4 == m4 and zp == zp):
-            for k in range(3):
-                out_z[i, k] = np.nan
-                out_w[i, k] = np.nan
-            continue
-        _canonical_scalar(m1, m2, m3, m4, zp, alpha, c, out_z[i], out_w[i])
+@njit(**_JIT, nogil=True)
+def _canonical_kernel(queue, b, z_p, alpha, c, out_z, out_w):
+    """The canonical representation of every texel into ``out_z`` and ``out_w``, blocks of
+    ``_BLOCK`` texels claimed from ``queue`` (``parallel.run``)."""
+    n = z_p.shape[0]
+    while True:
+        start = claim(queue) * _BLOCK
+        if start >= n:
+            return
+        for i in range(start, min(start + _BLOCK, n)):
+            m1, m2, m3, m4 = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
+            zp = z_p[i]
+            if not (m1 == m1 and m2 == m2 and m3 == m3 and m4 == m4 and zp == zp):
+                for k in range(3):
+                    out_z[i, k] = np.nan
+                    out_w[i, k] = np.nan
+                continue
+            _canonical_scalar(m1, m2, m3, m4, zp, alpha, c, out_z[i], out_w[i])
 
 
 # --------------------------------------------------------------------------- numpy path
@@ -583,7 +603,7 @@ def _run(b, z_f, alpha, depth_bias, dtype, method, hausdorff):
     c = _constants(dt)
     if method == "numba":
         out = np.empty(z_f.shape[0], dtype=dt)
-        _kernel(b, z_f, alpha, depth_bias, c, hausdorff, out)
+        parallel.run(_kernel, b, z_f, alpha, depth_bias, c, hausdorff, out)
         return out.reshape(shape)
     nan = np.isnan(b).any(axis=-1) | np.isnan(z_f)
     half = dt.type(0.5)
@@ -743,7 +763,7 @@ def canonical_representation(
     b, z_p, alpha, _, dt, shape = _prepare(b, z_p, alpha, 0.0, dtype, "numba")
     out_z = np.empty((z_p.shape[0], 3), dtype=dt)
     out_w = np.empty((z_p.shape[0], 3), dtype=dt)
-    _canonical_kernel(b, z_p, alpha, _constants(dt), out_z, out_w)
+    parallel.run(_canonical_kernel, b, z_p, alpha, _constants(dt), out_z, out_w)
     return out_z.reshape(*shape, 3), out_w.reshape(*shape, 3)
 
 

@@ -64,9 +64,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from softrice import validation
+from softrice import parallel, validation
+from softrice.parallel import claim
 from softrice.raster import SUBPIXEL
 
 FILTERS = ("hard", "pcf")
@@ -335,10 +336,11 @@ def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     return lit
 
 
-@njit(cache=True, parallel=True)
-def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range, to_light,
-            basis, shear, offsets, n_taps, rotate, seed, bias_c, bias_s, bias_n, reach_bias,
-            plane, grazing, bilinear, out):  # fmt: skip
+@njit(cache=True, nogil=True)
+def _lookup(queue, position, normal, cascade, matrices, maps, texel_world, depth_range,
+            to_light, basis, shear, offsets, n_taps, rotate, seed, bias_c, bias_s, bias_n,
+            reach_bias, plane, grazing, bilinear, out):  # fmt: skip
+    """Every pixel's visibility into ``out``, rows claimed from ``queue`` (``parallel.run``)."""
     height, width = cascade.shape
     size = maps.shape[1]
     reach = np.zeros(offsets.shape[0])  # the farthest tap from the centre, in texels
@@ -347,7 +349,10 @@ def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range,
             reach[c] = max(reach[c], np.sqrt(offsets[c, t, 0] ** 2 + offsets[c, t, 1] ** 2))
     if not reach_bias or plane:  # the receiver plane follows the surface to every tap
         reach[:] = 0.0
-    for row in prange(height):
+    while True:  # a block is one row of pixels
+        row = claim(queue)
+        if row >= height:
+            return
         for col in range(width):
             c = cascade[row, col]
             if c < 0:
@@ -534,7 +539,8 @@ def shadow_visibility(
         x /= np.linalg.norm(x)
         basis = np.stack([x, np.cross(to_light, x), to_light])
     out = np.empty(cascade.shape, np.float32)
-    _lookup(
+    parallel.run(
+        _lookup,
         np.ascontiguousarray(position, np.float32), np.ascontiguousarray(normal, np.float32),
         np.ascontiguousarray(cascade, np.int8), np.ascontiguousarray(matrices, np.float64),
         maps, np.asarray(texel_world, np.float64), np.asarray(depth_range, np.float64),
