@@ -155,6 +155,10 @@ SUMS = ("double-double", "fixed")
 #: Half-width of the summed-area square in units of r_px: a square of half-width a has the
 #: per-axis variance a^2 / 3 of the chord-weighted disk's 0.2 r_px^2 (module docstring).
 SAT_HALF_WIDTH = math.sqrt(0.6)
+#: The parallel kernels' options (``softrice.parallel``): released GIL, and IEEE division
+#: (a zero divisor gives inf or NaN) as a ``prange`` loop's body compiles, without the
+#: zero-divisor checks that cost the serial kernels speed.
+_PARALLEL = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
 # --------------------------------------------------------------------------- footprint lookup
@@ -288,7 +292,7 @@ def _bilinear_add(flat, table, k, x0, fx, y0, fy, weight, acc):
         acc[c] += weight * ((1.0 - fy) * top + fy * bot)
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _lookup_kernel(queue, flat, table, level, tx, fx, ty, fy, out):
     """The trilinear lookup of every pixel into ``out``, rows claimed from ``queue``."""
     height, width = level.shape
@@ -383,7 +387,7 @@ def _sat(channels: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
     parallel.run(_sat_columns, hi, lo)
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _sat_rows(queue, channels, hi, lo):
     """The double-double prefix sums along each row claimed from ``queue`` (``_sat``)."""
     height, width, n_ch = channels.shape
@@ -398,7 +402,7 @@ def _sat_rows(queue, channels, hi, lo):
                 )
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _sat_columns(queue, hi, lo):
     """The double-double sums down the ``_SAT_BLOCK`` columns of each block claimed from
     ``queue`` (``_sat``)."""
@@ -441,7 +445,7 @@ def _square_pieces(i, j, a, height, width, nx, wx, ny, wy):
     return (x1 - x0) * (y1 - y0)
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _box_kernel(queue, channels, hi, lo, half, out):
     """Mean of ``channels`` over the square ``[j + 1/2 -+ a] x [i + 1/2 -+ a]``
     (``a = half[i, j]``) clipped to the screen, each texel weighted by its covered area;
@@ -631,7 +635,7 @@ def _fixed_sat(channels: np.ndarray, scale: np.ndarray, table: np.ndarray) -> No
     parallel.run(_fixed_sat_columns, table)
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _fixed_sat_rows(queue, channels, scale, table):
     """The fixed-point prefix sums along each row claimed from ``queue`` (``_fixed_sat``)."""
     height, width, n_ch = channels.shape
@@ -644,7 +648,7 @@ def _fixed_sat_rows(queue, channels, scale, table):
                 table[i + 1, j + 1, c] = table[i + 1, j, c] + _to_fixed(channels[i, j, c], scale[c])
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _fixed_sat_columns(queue, table):
     """The sums down the ``_SAT_BLOCK`` columns of each block claimed from ``queue``
     (``_fixed_sat``)."""
@@ -660,7 +664,7 @@ def _fixed_sat_columns(queue, table):
                     table[i, j, c] += table[i - 1, j, c]
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _fixed_box_kernel(queue, channels, scale, table, half, out):
     """As :func:`_box_kernel` from the int64 table of :func:`_fixed_sat`: each of the
     3 x 3 rectangles' deviation ``B - n v`` from the pixel's fixed-point value ``v`` is an

@@ -485,7 +485,7 @@ def _kernel(queue, b, z_f, alpha, depth_bias, c, hausdorff, out):
                 out[i] = _ham_scalar(m1, m2, m3, m4, zf, alpha, c)
 
 
-@njit(**_JIT)
+@njit(**_LEAF)
 def _canonical_scalar(m1, m2, m3, m4, zp, alpha, c, out_z, out_w):
     """Canonical representation through zp of raw moments m1..m4 (biased here): supports
     ``out_z = (zp, z1, z2)`` (z1 <= z2) and weights ``out_w``; singular cases as in

@@ -78,6 +78,13 @@ MAX_RADIUS = 32.0  # texels
 #: How far (texels) the rasterizer's sub-pixel snapping moves a shadow map's vertices in u
 #: and v: the receiver plane is lowered by that much of its gradient.
 SNAP = 0.5 / SUBPIXEL
+#: The parallel kernel's options (``softrice.parallel``): released GIL, and IEEE division
+#: (a zero divisor gives inf or NaN) as a ``prange`` loop's body compiles, without the
+#: zero-divisor checks that cost the serial kernels speed.
+_PARALLEL = {"cache": True, "nogil": True, "error_model": "numpy"}
+#: The per-pixel functions the kernel calls, inlined into it: called, they made the lookup
+#: 1.7x slower (a ``prange`` loop's body got them inlined by LLVM).
+_LEAF = {"cache": True, "inline": "always"}
 
 
 @dataclass(frozen=True)
@@ -252,7 +259,7 @@ def kernel_offsets(filter: str, kernel: str = "box", radius: float = 1.0, taps: 
     return poisson_disk(taps, seed) * radius
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _texel(m, x, y, z, size):
     """Continuous texel coordinates (col, row) and window depth of a world point."""
     cx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z + m[0, 3]
@@ -262,7 +269,7 @@ def _texel(m, x, y, z, size):
     return (cx / cw + 1.0) * 0.5 * size, (1.0 - cy / cw) * 0.5 * size, (cz / cw + 1.0) * 0.5
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _depth_slope(basis, shear, nx, ny, nz):
     """|grad z'| of a surface with world normal n, in light-space depth per unit of x, y.
 
@@ -277,7 +284,7 @@ def _depth_slope(basis, shear, nx, ny, nz):
     return min(np.sqrt((shear[0] - lx / lz) ** 2 + (shear[1] - ly / lz) ** 2), 100.0)
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _plane_gradient(m, nx, ny, nz, size, limit):
     """Window depth per texel (g_u, g_v) along the map of the plane with normal n.
 
@@ -308,7 +315,7 @@ def _plane_gradient(m, nx, ny, nz, size, limit):
     return gu, gv
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _compare(maps, c, i, j, size, depth):
     """1.0 where texel (i, j) of map c is lit for a receiver at ``depth`` (outside: lit)."""
     if i < 0 or j < 0 or i >= size or j >= size or depth <= maps[c, i, j]:
@@ -316,7 +323,7 @@ def _compare(maps, c, i, j, size, depth):
     return 0.0
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     """The comparison of one tap at continuous texel coordinates (u, v)."""
     if not bilinear:
@@ -336,7 +343,7 @@ def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     return lit
 
 
-@njit(cache=True, nogil=True)
+@njit(**_PARALLEL)
 def _lookup(queue, position, normal, cascade, matrices, maps, texel_world, depth_range,
             to_light, basis, shear, offsets, n_taps, rotate, seed, bias_c, bias_s, bias_n,
             reach_bias, plane, grazing, bilinear, out):  # fmt: skip
