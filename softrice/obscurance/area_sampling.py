@@ -670,15 +670,14 @@ def _fixed_box_kernel(queue, channels, scale, table, half, out):
     3 x 3 rectangles' deviation ``B - n v`` from the pixel's fixed-point value ``v`` is an
     exact integer (0 where the footprint is flat), rounded once to float64 and weighted; the
     mean is ``(v + sum of weighted deviations / area) / scale``. Rows of pixels are the
-    blocks claimed from ``queue``."""
+    blocks claimed from ``queue``. One channel at a time, the sums in scalars: scratch
+    arrays written in the loop would be reloaded after every store (a serial kernel's
+    arrays may alias), which cost a quarter of its time."""
     height, width, n_ch = channels.shape
     nx = np.empty(4, np.int64)
     ny = np.empty(4, np.int64)
     wx = np.empty(3)
     wy = np.empty(3)
-    x_diff = np.empty((4, 3, n_ch), np.int64)  # table differences along x at the y nodes
-    v = np.empty(n_ch, np.int64)
-    deviation = np.empty(n_ch)
     while True:
         i = claim(queue)
         if i >= height:
@@ -689,29 +688,25 @@ def _fixed_box_kernel(queue, channels, scale, table, half, out):
                 for c in range(n_ch):
                     out[i, j, c] = np.nan
                 continue
-            for c in range(n_ch):
-                v[c] = _to_fixed(channels[i, j, c], scale[c])
             if a <= 0.5:  # the square lies inside the pixel's own texel
                 for c in range(n_ch):
-                    out[i, j, c] = v[c] / scale[c]
+                    out[i, j, c] = _to_fixed(channels[i, j, c], scale[c]) / scale[c]
                 continue
             area = _square_pieces(i, j, a, height, width, nx, wx, ny, wy)
-            for q in range(4):
-                for p in range(3):
-                    y, x_a, x_b = ny[q], nx[p], nx[p + 1]
-                    for c in range(n_ch):
-                        x_diff[q, p, c] = table[y, x_b, c] - table[y, x_a, c]
+            x0, x1, x2, x3 = nx[0], nx[1], nx[2], nx[3]
             for c in range(n_ch):
-                deviation[c] = 0.0
-            for q in range(3):
-                for p in range(3):
-                    n = (nx[p + 1] - nx[p]) * (ny[q + 1] - ny[q])
-                    weight = wx[p] * wy[q]
-                    for c in range(n_ch):
-                        d = x_diff[q + 1, p, c] - x_diff[q, p, c] - n * v[c]
-                        deviation[c] += weight * float(d)
-            for c in range(n_ch):
-                out[i, j, c] = (v[c] + deviation[c] / area) / scale[c]
+                v = _to_fixed(channels[i, j, c], scale[c])
+                deviation = 0.0
+                for q in range(3):
+                    y0, y1 = ny[q], ny[q + 1]
+                    for p in range(3):
+                        x_a, x_b = (x0, x1) if p == 0 else ((x1, x2) if p == 1 else (x2, x3))
+                        rectangle = (table[y1, x_b, c] - table[y1, x_a, c]) - (
+                            table[y0, x_b, c] - table[y0, x_a, c]
+                        )
+                        n = (x_b - x_a) * (y1 - y0)
+                        deviation += wx[p] * wy[q] * float(rectangle - n * v)
+                out[i, j, c] = (v + deviation / area) / scale[c]
 
 
 def box_means(
