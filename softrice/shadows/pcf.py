@@ -64,9 +64,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from softrice import validation
+from softrice import parallel, validation
+from softrice.parallel import claim
 from softrice.raster import SUBPIXEL
 
 FILTERS = ("hard", "pcf")
@@ -77,6 +78,13 @@ MAX_RADIUS = 32.0  # texels
 #: How far (texels) the rasterizer's sub-pixel snapping moves a shadow map's vertices in u
 #: and v: the receiver plane is lowered by that much of its gradient.
 SNAP = 0.5 / SUBPIXEL
+#: The parallel kernel's options (``softrice.parallel``): released GIL, and IEEE division
+#: (a zero divisor gives inf or NaN) as a ``prange`` loop's body compiles, without the
+#: zero-divisor checks that cost the serial kernels speed.
+_PARALLEL = {"cache": True, "nogil": True, "error_model": "numpy"}
+#: The per-pixel functions the kernel calls, inlined into it: called, they made the lookup
+#: 1.7x slower (a ``prange`` loop's body got them inlined by LLVM).
+_LEAF = {"cache": True, "inline": "always"}
 
 
 @dataclass(frozen=True)
@@ -251,7 +259,7 @@ def kernel_offsets(filter: str, kernel: str = "box", radius: float = 1.0, taps: 
     return poisson_disk(taps, seed) * radius
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _texel(m, x, y, z, size):
     """Continuous texel coordinates (col, row) and window depth of a world point."""
     cx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z + m[0, 3]
@@ -261,7 +269,7 @@ def _texel(m, x, y, z, size):
     return (cx / cw + 1.0) * 0.5 * size, (1.0 - cy / cw) * 0.5 * size, (cz / cw + 1.0) * 0.5
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _depth_slope(basis, shear, nx, ny, nz):
     """|grad z'| of a surface with world normal n, in light-space depth per unit of x, y.
 
@@ -276,7 +284,7 @@ def _depth_slope(basis, shear, nx, ny, nz):
     return min(np.sqrt((shear[0] - lx / lz) ** 2 + (shear[1] - ly / lz) ** 2), 100.0)
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _plane_gradient(m, nx, ny, nz, size, limit):
     """Window depth per texel (g_u, g_v) along the map of the plane with normal n.
 
@@ -307,7 +315,7 @@ def _plane_gradient(m, nx, ny, nz, size, limit):
     return gu, gv
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _compare(maps, c, i, j, size, depth):
     """1.0 where texel (i, j) of map c is lit for a receiver at ``depth`` (outside: lit)."""
     if i < 0 or j < 0 or i >= size or j >= size or depth <= maps[c, i, j]:
@@ -315,7 +323,7 @@ def _compare(maps, c, i, j, size, depth):
     return 0.0
 
 
-@njit(cache=True)
+@njit(**_LEAF)
 def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     """The comparison of one tap at continuous texel coordinates (u, v)."""
     if not bilinear:
@@ -335,10 +343,11 @@ def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     return lit
 
 
-@njit(cache=True, parallel=True)
-def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range, to_light,
-            basis, shear, offsets, n_taps, rotate, seed, bias_c, bias_s, bias_n, reach_bias,
-            plane, grazing, bilinear, out):  # fmt: skip
+@njit(**_PARALLEL)
+def _lookup(queue, position, normal, cascade, matrices, maps, texel_world, depth_range,
+            to_light, basis, shear, offsets, n_taps, rotate, seed, bias_c, bias_s, bias_n,
+            reach_bias, plane, grazing, bilinear, out):  # fmt: skip
+    """Every pixel's visibility into ``out``, rows claimed from ``queue`` (``parallel.run``)."""
     height, width = cascade.shape
     size = maps.shape[1]
     reach = np.zeros(offsets.shape[0])  # the farthest tap from the centre, in texels
@@ -347,7 +356,10 @@ def _lookup(position, normal, cascade, matrices, maps, texel_world, depth_range,
             reach[c] = max(reach[c], np.sqrt(offsets[c, t, 0] ** 2 + offsets[c, t, 1] ** 2))
     if not reach_bias or plane:  # the receiver plane follows the surface to every tap
         reach[:] = 0.0
-    for row in prange(height):
+    while True:  # a block is one row of pixels
+        row = claim(queue)
+        if row >= height:
+            return
         for col in range(width):
             c = cascade[row, col]
             if c < 0:
@@ -534,7 +546,8 @@ def shadow_visibility(
         x /= np.linalg.norm(x)
         basis = np.stack([x, np.cross(to_light, x), to_light])
     out = np.empty(cascade.shape, np.float32)
-    _lookup(
+    parallel.run(
+        _lookup,
         np.ascontiguousarray(position, np.float32), np.ascontiguousarray(normal, np.float32),
         np.ascontiguousarray(cascade, np.int8), np.ascontiguousarray(matrices, np.float64),
         maps, np.asarray(texel_world, np.float64), np.asarray(depth_range, np.float64),
