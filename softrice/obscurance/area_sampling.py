@@ -136,7 +136,7 @@ from numpy.typing import ArrayLike
 
 from softrice import parallel, validation
 from softrice.obscurance._common import check_radius, check_view_depth, pixel_radius
-from softrice.parallel import claim
+from softrice.parallel import borrow, claim
 from softrice.shadows.filtering import generate_mipmaps
 
 #: Half-width of the uniform model in units of sigma: the slide's 1 or the moment-matched
@@ -295,6 +295,9 @@ def _bilinear_add(flat, table, k, x0, fx, y0, fy, weight, acc):
 @njit(**_PARALLEL)
 def _lookup_kernel(queue, flat, table, level, tx, fx, ty, fy, out):
     """The trilinear lookup of every pixel into ``out``, rows claimed from ``queue``."""
+    flat, table, level = borrow(flat), borrow(table), borrow(level)
+    tx, fx, ty = borrow(tx), borrow(fx), borrow(ty)
+    fy, out = borrow(fy), borrow(out)
     height, width = level.shape
     n_ch = flat.shape[1]
     acc = np.empty(n_ch, np.float64)
@@ -390,6 +393,7 @@ def _sat(channels: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
 @njit(**_PARALLEL)
 def _sat_rows(queue, channels, hi, lo):
     """The double-double prefix sums along each row claimed from ``queue`` (``_sat``)."""
+    channels, hi, lo = borrow(channels), borrow(hi), borrow(lo)
     height, width, n_ch = channels.shape
     while True:
         i = claim(queue)
@@ -406,6 +410,7 @@ def _sat_rows(queue, channels, hi, lo):
 def _sat_columns(queue, hi, lo):
     """The double-double sums down the ``_SAT_BLOCK`` columns of each block claimed from
     ``queue`` (``_sat``)."""
+    hi, lo = borrow(hi), borrow(lo)
     rows, columns, n_ch = hi.shape
     while True:
         j0 = 1 + claim(queue) * _SAT_BLOCK
@@ -455,6 +460,8 @@ def _box_kernel(queue, channels, hi, lo, half, out):
     ``B - n v`` (``n`` texels, ``v`` the pixel's own value, ``n v`` exact by TwoProd): sums of
     deviations from the pixel, small where the footprint is nearly flat and exactly 0 where
     it is flat. Rows of pixels are the blocks claimed from ``queue``."""
+    channels, hi, lo = borrow(channels), borrow(hi), borrow(lo)
+    half, out = borrow(half), borrow(out)
     height, width, n_ch = channels.shape
     nx = np.empty(4, np.int64)
     ny = np.empty(4, np.int64)
@@ -638,6 +645,7 @@ def _fixed_sat(channels: np.ndarray, scale: np.ndarray, table: np.ndarray) -> No
 @njit(**_PARALLEL)
 def _fixed_sat_rows(queue, channels, scale, table):
     """The fixed-point prefix sums along each row claimed from ``queue`` (``_fixed_sat``)."""
+    channels, scale, table = borrow(channels), borrow(scale), borrow(table)
     height, width, n_ch = channels.shape
     while True:
         i = claim(queue)
@@ -652,6 +660,7 @@ def _fixed_sat_rows(queue, channels, scale, table):
 def _fixed_sat_columns(queue, table):
     """The sums down the ``_SAT_BLOCK`` columns of each block claimed from ``queue``
     (``_fixed_sat``)."""
+    table = borrow(table)
     rows, columns, n_ch = table.shape
     while True:
         j0 = 1 + claim(queue) * _SAT_BLOCK
@@ -673,6 +682,8 @@ def _fixed_box_kernel(queue, channels, scale, table, half, out):
     blocks claimed from ``queue``. One channel at a time, the sums in scalars: scratch
     arrays written in the loop would be reloaded after every store (a serial kernel's
     arrays may alias), which cost a quarter of its time."""
+    channels, scale, table = borrow(channels), borrow(scale), borrow(table)
+    half, out = borrow(half), borrow(out)
     height, width, n_ch = channels.shape
     nx = np.empty(4, np.int64)
     ny = np.empty(4, np.int64)

@@ -127,7 +127,7 @@ import numpy as np
 from numba import njit
 
 from softrice import parallel, validation
-from softrice.parallel import claim
+from softrice.parallel import borrow, claim
 
 METHODS = ("numba", "numpy")
 
@@ -469,6 +469,7 @@ _BLOCK = 4096
 def _kernel(queue, b, z_f, alpha, depth_bias, c, hausdorff, out):
     """The shadow intensity of every fragment into ``out``, blocks of ``_BLOCK`` fragments
     claimed from ``queue`` (``parallel.run``)."""
+    b, z_f, out = borrow(b), borrow(z_f), borrow(out)
     n = z_f.shape[0]
     while True:
         start = claim(queue) * _BLOCK
@@ -517,6 +518,8 @@ def _canonical_scalar(m1, m2, m3, m4, zp, alpha, c, out_z, out_w):
 def _canonical_kernel(queue, b, z_p, alpha, c, out_z, out_w):
     """The canonical representation of every texel into ``out_z`` and ``out_w``, blocks of
     ``_BLOCK`` texels claimed from ``queue`` (``parallel.run``)."""
+    b, z_p = borrow(b), borrow(z_p)
+    out_z, out_w = borrow(out_z), borrow(out_w)
     n = z_p.shape[0]
     while True:
         start = claim(queue) * _BLOCK

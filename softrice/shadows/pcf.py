@@ -67,7 +67,7 @@ import numpy as np
 from numba import njit
 
 from softrice import parallel, validation
-from softrice.parallel import claim
+from softrice.parallel import borrow, claim
 from softrice.raster import SUBPIXEL
 
 FILTERS = ("hard", "pcf")
@@ -348,6 +348,12 @@ def _lookup(queue, position, normal, cascade, matrices, maps, texel_world, depth
             to_light, basis, shear, offsets, n_taps, rotate, seed, bias_c, bias_s, bias_n,
             reach_bias, plane, grazing, bilinear, out):  # fmt: skip
     """Every pixel's visibility into ``out``, rows claimed from ``queue`` (``parallel.run``)."""
+    position, normal, cascade = borrow(position), borrow(normal), borrow(cascade)
+    matrices, maps, texel_world = borrow(matrices), borrow(maps), borrow(texel_world)
+    depth_range, to_light, basis = borrow(depth_range), borrow(to_light), borrow(basis)
+    shear, offsets, n_taps = borrow(shear), borrow(offsets), borrow(n_taps)
+    bias_c, bias_s, bias_n = borrow(bias_c), borrow(bias_s), borrow(bias_n)
+    out = borrow(out)
     height, width = cascade.shape
     size = maps.shape[1]
     reach = np.zeros(offsets.shape[0])  # the farthest tap from the centre, in texels
