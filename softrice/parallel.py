@@ -197,7 +197,9 @@ def run(kernel: Callable, *args: object) -> None:
 
     The calling thread is one of them; the others come from a pool of Python threads
     started on the first parallel call. Returns when every thread's call has returned;
-    an exception raised in any of them is raised here.
+    an exception raised in any of them is raised here. A kernel's first call in a process
+    compiles it (or loads it from the cache) on the calling thread before the others start,
+    so compilation is never spread over the pool.
 
     Parameters
     ----------
@@ -235,6 +237,8 @@ def run(kernel: Callable, *args: object) -> None:
     if n == 1:
         kernel(queue, *args)
         return
+    if not kernel.signatures:  # its first call here: compile or load it on this thread
+        kernel.compile(tuple(kernel.typeof_pyval(a) for a in (queue, *args)))
     pool = _workers()
     others = [pool.submit(kernel, queue, *args) for _ in range(n - 1)]
     try:

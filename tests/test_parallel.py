@@ -173,3 +173,33 @@ def test_borrow_takes_arrays_only():
 
     with pytest.raises(numba.TypingError):
         borrow_a_number(1.0)
+
+
+def test_a_first_call_compiles_before_the_pool_starts(monkeypatch):
+    """A kernel's first call is compiled (or loaded) on the calling thread before any pool
+    thread gets it, so compilation never runs on (or is timed in) another thread."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+
+    @njit(nogil=True)
+    def fresh(queue, out):
+        while True:
+            i = claim(queue)
+            if i >= out.size:
+                return
+            out[i] = 2 * i
+
+    seen = []
+    pool = parallel._workers()
+
+    class Watching:
+        def submit(self, fn, *args):
+            seen.append(len(fn.signatures))  # what the pool thread would find
+            return pool.submit(fn, *args)
+
+    monkeypatch.setattr(parallel, "_workers", lambda: Watching())
+    out = np.zeros(9, np.int64)
+    with _with_threads(2):
+        run(fresh, out)
+    np.testing.assert_array_equal(out, 2 * np.arange(9))
+    assert seen == [1]
