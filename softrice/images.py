@@ -220,15 +220,20 @@ REUSE_LIMIT = 256 << 20
 
 
 def reuse_freed_memory(limit: int = REUSE_LIMIT) -> bool:
-    """Let glibc serve allocations up to ``limit`` bytes from its heap and keep freed ones
-    there (``mallopt`` ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD``), so that a frame's large
-    temporaries reuse the last frame's pages instead of mapping and page-faulting fresh ones.
+    """Let glibc serve allocations up to ``limit`` bytes from one heap and keep freed ones
+    there (``mallopt`` ``M_MMAP_THRESHOLD``, ``M_TRIM_THRESHOLD``, ``M_ARENA_MAX``), so that a
+    frame's large temporaries reuse the last frame's pages instead of mapping and
+    page-faulting fresh ones.
 
     glibc maps every array above its (at most 32 MB) threshold anew and zero-fills it on first
-    touch; MBVO's summed-area table at 1280x720 is 37 MB. :func:`release_free_memory` still
-    hands the pages back when asked. ``import softrice`` calls this unless the environment sets
-    ``SOFTRICE_MALLOC_REUSE=0`` or glibc's own ``MALLOC_MMAP_THRESHOLD_``/``GLIBC_TUNABLES``.
-    False where there is no glibc (or the call is skipped).
+    touch; MBVO's summed-area table at 1280x720 is 37 MB. All threads share one arena
+    (``M_ARENA_MAX`` 1): with an arena per thread of ``softrice.parallel``'s pool, pages freed
+    in one are not reused by another, and a cached ``softrice render`` peaked at 574-610 MB
+    instead of 531-557 MB (``/usr/bin/time -f %M``, six runs each; frame times within 5 %).
+    :func:`release_free_memory` still hands the pages back when asked. ``import softrice``
+    calls this unless the environment sets ``SOFTRICE_MALLOC_REUSE=0`` or glibc's own
+    ``MALLOC_MMAP_THRESHOLD_``/``MALLOC_ARENA_MAX``/``GLIBC_TUNABLES``. False where there is
+    no glibc (or the call is skipped).
 
     Examples
     --------
@@ -237,13 +242,19 @@ def reuse_freed_memory(limit: int = REUSE_LIMIT) -> bool:
     """
     import ctypes
 
-    keys = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES")
+    keys = (
+        "MALLOC_MMAP_THRESHOLD_",
+        "MALLOC_TRIM_THRESHOLD_",
+        "MALLOC_ARENA_MAX",
+        "GLIBC_TUNABLES",
+    )
     if os.environ.get("SOFTRICE_MALLOC_REUSE") == "0" or any(k in os.environ for k in keys):
         return False
     try:
         libc = ctypes.CDLL("libc.so.6")
-        m_trim_threshold, m_mmap_threshold = -1, -3  # glibc's malloc.h
-        return bool(libc.mallopt(m_mmap_threshold, limit) and libc.mallopt(m_trim_threshold, limit))
+        m_trim_threshold, m_mmap_threshold, m_arena_max = -1, -3, -8  # glibc's malloc.h
+        return bool(libc.mallopt(m_mmap_threshold, limit) and libc.mallopt(m_trim_threshold, limit)
+                    and libc.mallopt(m_arena_max, 1))  # fmt: skip
     except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
         return False
 
