@@ -5,10 +5,9 @@ render --quiet``, what the ``softrice`` script runs), timed from the parent (wal
 Python's start included) with its peak resident set size from ``os.wait4``:
 
 - **import**: ``python -c "import softrice"`` (median of 5) with Python's bytecode cache
-  (``__pycache__/*.pyc``, written by an untimed first import, as any user's Python keeps
-  it), and without (``PYTHONDONTWRITEBYTECODE=1`` and an empty ``PYTHONPYCACHEPREFIX``: every
-  module compiled from source on every start, as in a sandbox that turns the cache off);
-  every other command runs with the cache;
+  (``__pycache__/*.pyc``, written by an untimed first import, as any user's Python keeps it;
+  ``PYTHONDONTWRITEBYTECODE`` is removed from the children's environment), as every other
+  command here;
 - **cold**: ``softrice render`` with an empty Numba cache (a fresh ``NUMBA_CACHE_DIR``, so
   nothing of the package's own cache is deleted); the kernels are compiled and cached there,
   on two processes (``softrice/warmup.py``); **cold, one process** is the same with
@@ -86,12 +85,10 @@ def run(argv: list[str], env: dict[str, str]) -> tuple[float, float, float]:
 
 def measure_commands(out: Path, cold: bool, reps: int) -> list[list[str]]:
     with tempfile.TemporaryDirectory(prefix="softrice-numba-cache-") as cache, \
-         tempfile.TemporaryDirectory(prefix="softrice-numba-cache-") as cache_one, \
-         tempfile.TemporaryDirectory(prefix="softrice-no-pyc-") as no_pyc:  # fmt: skip
+         tempfile.TemporaryDirectory(prefix="softrice-numba-cache-") as cache_one:  # fmt: skip
         # Python's own bytecode cache as a user's Python keeps it (a sandbox may turn it off:
-        # then every softrice module is compiled from source on every start, ~0.1 s)
+        # then every softrice module is compiled from source on every start, ~0.1 s more)
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        no_bytecode = {**env, "PYTHONDONTWRITEBYTECODE": "1", "PYTHONPYCACHEPREFIX": no_pyc}
         env.pop("PYTHONDONTWRITEBYTECODE", None)
         render = [*RENDER, "--out", str(out / "default")]
         tiny = [*RENDER, "--out", str(out / "tiny"), "--width", "64", "--height", "36"]
@@ -99,8 +96,6 @@ def measure_commands(out: Path, cold: bool, reps: int) -> list[list[str]]:
         run(IMPORT, env)  # writes the bytecode cache (__pycache__/*.pyc)
         imports = [run(IMPORT, env) for _ in range(5)]
         rows.append(["import softrice", *_stats(imports)])
-        uncached = [run(IMPORT, no_bytecode) for _ in range(5)]
-        rows.append(["import softrice, no bytecode cache", *_stats(uncached)])
         if cold:
             rows.append(["cold softrice render (empty cache)", *_stats([run(render, env)])])
             one = {**env, "NUMBA_CACHE_DIR": cache_one, "SOFTRICE_COMPILE_PROCESSES": "1"}
