@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor, wait
 
 import numba
 import numpy as np
@@ -45,25 +44,32 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-_pool: ThreadPoolExecutor | None = None
-_pool_lock = threading.Lock()
+_pool: list[_Worker] = []
+_pool_lock = threading.Lock()  # guards the pool's growth
+_run_lock = threading.Lock()  # one parallel call at a time uses the pool
 _inside = threading.local()  # set in the pool's threads: a kernel they run runs serially
 
 
-def new_queue() -> np.ndarray:
-    """A work queue with no block claimed yet: one int64 counter at 0.
+def new_queue(workers: int = 1) -> np.ndarray:
+    """A work queue with no block claimed yet, for ``workers`` threads.
+
+    Parameters
+    ----------
+    workers : int, optional
+        How many threads share it (:func:`guided` sizes its blocks by it).
 
     Returns
     -------
     numpy.ndarray
-        ``np.zeros(1, np.int64)``; every parallel call needs a new one.
+        int64 ``[0, workers]``: the next unclaimed index, then the thread count. Every
+        parallel call needs a new one.
 
     Examples
     --------
-    >>> new_queue()
-    array([0])
+    >>> new_queue(2)
+    array([0, 2])
     """
-    return np.zeros(1, np.int64)
+    return np.array([0, workers], np.int64)
 
 
 @intrinsic
@@ -107,6 +113,60 @@ def claim(typingctx, queue):
         return builder.atomic_rmw("add", counter, one, "monotonic")
 
     return types.int64(queue), codegen
+
+
+@intrinsic
+def claim_many(typingctx, queue, n):
+    """The next ``n`` unclaimed items of ``queue``, taken atomically: the first of them.
+
+    :func:`claim` for a block of ``n`` items at once (``queue[0] += n`` done atomically,
+    returning the value before): callers that take blocks of different sizes still get
+    disjoint ranges ``[first, first + n)``. Callable from Numba-compiled code only.
+
+    Examples
+    --------
+    >>> @numba.njit
+    ... def two_blocks(queue):
+    ...     return claim_many(queue, 5), claim_many(queue, 2)
+    >>> q = new_queue()
+    >>> two_blocks(q), int(q[0])
+    ((0, 5), 7)
+    """
+    if not (isinstance(queue, types.Array) and queue.dtype == types.int64):
+        return None
+    if not isinstance(n, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        counter = cgutils.get_item_pointer(
+            context, builder, signature.args[0], array, [context.get_constant(types.intp, 0)]
+        )
+        amount = context.cast(builder, args[1], signature.args[1], types.int64)
+        return builder.atomic_rmw("add", counter, amount, "monotonic")
+
+    return types.int64(queue, n), codegen
+
+
+@numba.njit(inline="always")
+def guided(queue, n, smallest):
+    """The next block ``[lo, hi)`` of ``n`` items by a *guided* schedule (OpenMP's name):
+    each claim takes a share of what is left, ``left / (2 workers)`` items but at least
+    ``smallest``. Large contiguous blocks while much is left (few claims, neighbouring items
+    on one thread, as a static split), small ones at the end (a slowed thread holds up
+    little). ``lo >= n``: nothing is left. The size is computed from a plain read of the
+    counter: a stale read changes a block's size only; the blocks stay disjoint, since the
+    claim itself is atomic.
+
+    Examples
+    --------
+    >>> q = new_queue(2)
+    >>> [guided(q, 100, 1) for _ in range(4)]
+    [(0, 25), (25, 43), (43, 57), (57, 67)]
+    """
+    size = max((n - queue[0]) // (2 * queue[1]), smallest)
+    lo = claim_many(queue, size)
+    return lo, min(lo + size, n)
 
 
 @intrinsic
@@ -176,20 +236,52 @@ def threads() -> int:
     return numba.get_num_threads()
 
 
-def _worker_start() -> None:
-    _inside.worker = True
+class _Worker:
+    """One thread of the pool: waits for a job, runs it, says it is done.
+
+    Two locks hand the job over (the cheapest wake-up CPython has: a released lock wakes
+    the one thread blocked on it): ``given`` is released when a job is there, ``done`` when
+    it has run. An exception the job raises is kept for :meth:`wait`.
+    """
+
+    def __init__(self) -> None:
+        self.given, self.done = threading.Lock(), threading.Lock()
+        self.given.acquire()
+        self.done.acquire()
+        self.job: tuple[Callable, tuple] | None = None
+        self.error: BaseException | None = None
+        threading.Thread(target=self._serve, name="softrice-parallel", daemon=True).start()
+
+    def _serve(self) -> None:
+        _inside.worker = True
+        while True:
+            self.given.acquire()
+            function, args = self.job
+            self.job = None
+            try:
+                function(*args)
+            except BaseException as error:  # handed to the caller by wait()
+                self.error = error
+            self.done.release()
+
+    def hand(self, function: Callable, args: tuple) -> None:
+        """Start ``function(*args)`` on this thread."""
+        self.job = (function, args)
+        self.given.release()
+
+    def wait(self) -> BaseException | None:
+        """Wait for the job to finish; the exception it raised, or None."""
+        self.done.acquire()
+        error, self.error = self.error, None
+        return error
 
 
-def _workers() -> ThreadPoolExecutor:
-    global _pool
+def _workers(n: int) -> list[_Worker]:
+    """``n`` threads of the pool, started on first use."""
     with _pool_lock:
-        if _pool is None:
-            _pool = ThreadPoolExecutor(
-                max_workers=max(numba.config.NUMBA_NUM_THREADS - 1, 1),
-                thread_name_prefix="softrice",
-                initializer=_worker_start,
-            )
-        return _pool
+        while len(_pool) < n:
+            _pool.append(_Worker())
+        return _pool[:n]
 
 
 def run(kernel: Callable, *args: object) -> None:
@@ -197,7 +289,8 @@ def run(kernel: Callable, *args: object) -> None:
 
     The calling thread is one of them; the others come from a pool of Python threads
     started on the first parallel call. Returns when every thread's call has returned;
-    an exception raised in any of them is raised here. A kernel's first call in a process
+    an exception raised in any of them is raised here. While one call uses the pool, a
+    call from another Python thread runs on its own thread alone. A kernel's first call in a process
     compiles it (or loads it from the cache) on the calling thread before the others start,
     so compilation is never spread over the pool.
 
@@ -232,18 +325,23 @@ def run(kernel: Callable, *args: object) -> None:
     """
     if not getattr(kernel, "targetoptions", {}).get("nogil", False):
         raise TypeError(f"kernel must be a Numba function compiled with nogil=True, got {kernel!r}")
-    queue = new_queue()
     n = threads()
-    if n == 1:
-        kernel(queue, *args)
+    if n == 1 or not _run_lock.acquire(blocking=False):  # alone, or the pool is busy
+        kernel(new_queue(), *args)
         return
-    if not kernel.signatures:  # its first call here: compile or load it on this thread
-        kernel.compile(tuple(kernel.typeof_pyval(a) for a in (queue, *args)))
-    pool = _workers()
-    others = [pool.submit(kernel, queue, *args) for _ in range(n - 1)]
     try:
-        kernel(queue, *args)
+        queue = new_queue(n)
+        if not kernel.signatures:  # its first call here: compile or load it on this thread
+            kernel.compile(tuple(kernel.typeof_pyval(a) for a in (queue, *args)))
+        others = _workers(n - 1)
+        for worker in others:
+            worker.hand(kernel, (queue, *args))
+        try:
+            kernel(queue, *args)
+        finally:
+            errors = [worker.wait() for worker in others]
+        for error in errors:
+            if error is not None:
+                raise error
     finally:
-        wait(others)
-    for other in others:
-        other.result()
+        _run_lock.release()

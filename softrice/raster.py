@@ -59,18 +59,19 @@ import numpy as np
 from numba import njit
 
 from softrice import parallel, validation
-from softrice.parallel import borrow, claim
+from softrice.parallel import borrow, claim, guided
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS  # fixed-point units per pixel
 HALF_PIXEL = SUBPIXEL // 2
 TILE = 64  # tile edge in pixels
+LINE = 64  # bytes in a cache line
 BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
 BLOCK = 4096  # vertices or triangles a thread claims at a time (softrice/parallel.py)
 # Fewer vertices or triangles than this are set up on the calling thread alone: waking the
 # pool's threads costs about as much as they would save (see _run)
 PARALLEL_ITEMS = 8 * BLOCK
-RESOLVE_ROWS = 4  # rows of the resolve a thread claims at a time
+RESOLVE_ROWS = 4  # the fewest rows of the resolve a thread claims at a time
 NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
@@ -270,10 +271,10 @@ def _project_vertices(queue, clip, width, height, gx, gy, fx, fy, fz, fq, code):
     code = borrow(code)
     n = clip.shape[0]
     while True:
-        lo = claim(queue) * BLOCK
+        lo, hi = guided(queue, n, BLOCK)
         if lo >= n:
             return
-        for i in range(lo, min(lo + BLOCK, n)):
+        for i in range(lo, hi):
             x, y, z, w = clip[i, 0], clip[i, 1], clip[i, 2], clip[i, 3]
             c = _outcode(x, y, z, w, gx, gy)
             code[i] = c
@@ -288,10 +289,10 @@ def _classify(queue, faces, code, status):
     faces, code, status = borrow(faces), borrow(code), borrow(status)
     m = faces.shape[0]
     while True:
-        lo = claim(queue) * BLOCK
+        lo, hi = guided(queue, m, BLOCK)
         if lo >= m:
             return
-        for t in range(lo, min(lo + BLOCK, m)):
+        for t in range(lo, hi):
             c0, c1, c2 = code[faces[t, 0]], code[faces[t, 1]], code[faces[t, 2]]
             if c0 & c1 & c2:
                 status[t] = 0
@@ -424,10 +425,10 @@ def _setup(queue, faces, clip_v, status, fx, fy, fz, cull, max_offset, width, he
     m = faces.shape[0]
     n = m + clip_v.shape[0]
     while True:
-        lo = claim(queue) * BLOCK
+        lo, hi = guided(queue, n, BLOCK)
         if lo >= n:
             return
-        for s in range(lo, min(lo + BLOCK, n)):
+        for s in range(lo, hi):
             if s < m and status[s] != 1:  # outside, or replaced by its clipped fan
                 bbox[s, 0] = -1
                 continue
@@ -586,16 +587,15 @@ def _raster_tiles(
     ox, oy, depth, sub_id = borrow(ox), borrow(oy), borrow(depth), borrow(sub_id)
     count = borrow(count)
     n_tiles = start.size - 1
-    tiles_y = n_tiles // tiles_x
     while True:
-        k = claim(queue)
-        if k >= n_tiles:
+        # guided: a share of the tiles left, row by row (contiguous tiles on one thread;
+        # the targets are aligned to cache lines, see _aligned)
+        first, last = guided(queue, n_tiles, 1)
+        if first >= n_tiles:
             return
-        # down the columns of tiles: the tiles drawn at the same time are one above the
-        # other, and share no cache line (side by side, they would share one per row)
-        tile = (k % tiles_y) * tiles_x + k // tiles_y
-        _raster_tile(tile, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width, height,
-                     depth, sub_id, count)  # fmt: skip
+        for tile in range(first, last):
+            _raster_tile(tile, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width,
+                         height, depth, sub_id, count)  # fmt: skip
 
 
 @njit(cache=True)
@@ -770,8 +770,8 @@ def _raster_columns(s, j, e, a, b, d, plane, box, depth, sub_id, count):
 @njit(cache=True, nogil=True, error_model="numpy")
 def _resolve(queue, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
     """Triangle ids per sample (``triangle.size == 0``: they are ``sub_id`` as they are) and
-    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none); blocks of
-    ``RESOLVE_ROWS`` rows claimed from ``queue``."""
+    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none); blocks of rows
+    claimed from ``queue`` (guided, at least ``RESOLVE_ROWS``)."""
     sub_id, faces, clip_v = borrow(sub_id), borrow(faces), borrow(clip_v)
     clip_orig = borrow(clip_orig)
     fx, fy, fq, vb, triangle = borrow(fx), borrow(fy), borrow(fq), borrow(vb), borrow(triangle)
@@ -779,10 +779,10 @@ def _resolve(queue, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, 
     n_samples, height, width = sub_id.shape
     m = faces.shape[0]
     while True:
-        r0 = claim(queue) * RESOLVE_ROWS
+        r0, r1 = guided(queue, height, RESOLVE_ROWS)
         if r0 >= height:
             return
-        for row in range(r0, min(r0 + RESOLVE_ROWS, height)):
+        for row in range(r0, r1):
             if triangle.size > 0:
                 for j in range(n_samples):
                     for col in range(width):
@@ -1132,8 +1132,8 @@ def _targets(out, width, height, samples, bary, ids, clipped):
     empty where not wanted; those of ``out`` where given."""
     shape, bary_shape = (samples, height, width), (height, width, 3)
     if out is None:
-        depth = np.empty(shape, np.float32)
-        triangle = np.empty(shape if ids else (0, 0, 0), np.int32)
+        depth = _aligned(shape, np.float32)
+        triangle = _aligned(shape if ids else (0, 0, 0), np.int32)
         bary_buf = np.empty(bary_shape if bary else (0, 0, 3), np.float32)
     else:
         if not isinstance(out, RasterResult):
@@ -1144,8 +1144,22 @@ def _targets(out, width, height, samples, bary, ids, clipped):
         triangle = np.empty((0, 0, 0), np.int32) if triangle is None else triangle
         bary_buf = np.empty((0, 0, 3), np.float32) if bary_buf is None else bary_buf
     # with clipping, the tiles draw sub-triangle ids, which the resolve maps to triangle ids
-    sub_id = np.empty_like(triangle) if clipped else triangle
+    sub_id = _aligned(triangle.shape, np.int32) if clipped else triangle
     return depth, sub_id, triangle, bary_buf
+
+
+def _aligned(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """An uninitialized C-contiguous array whose data starts on a 64-byte cache line.
+
+    NumPy's buffers start 16 or 48 bytes past a line; then two tiles side by side share a
+    cache line in every row, and two threads drawing them write the same lines (false
+    sharing). Aligned, a tile's rows (64 pixels of 4 bytes) are whole lines when the width
+    is a multiple of 16.
+    """
+    nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    raw = np.empty(nbytes + LINE, np.uint8)
+    skip = -raw.ctypes.data % LINE
+    return raw[skip : skip + nbytes].view(dtype).reshape(shape)
 
 
 def _lent(a, name, shape, dtype):
@@ -1204,7 +1218,8 @@ def coverage_count(
     clip, faces, width, height, samples = _checked_target(clip, faces, width, height, samples, cull)
     with _Threads(threads):
         st = _prepare(clip, faces, width, height, samples, cull)
-        count = np.zeros((samples, height, width), np.int32)
+        count = _aligned((samples, height, width), np.int32)
+        count[...] = 0
         empty_f = np.zeros((0, 0, 0), np.float32)
         empty_i = np.zeros((0, 0, 0), np.int32)
         _run_tiles(st, width, height, empty_f, empty_i, count)

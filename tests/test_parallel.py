@@ -11,7 +11,7 @@ import pytest
 from numba import njit
 
 from softrice import parallel
-from softrice.parallel import claim, new_queue, run
+from softrice.parallel import claim, claim_many, new_queue, run
 
 
 @njit(nogil=True)
@@ -129,7 +129,11 @@ def test_threads_follow_numba_and_are_one_inside_the_pool():
     with _with_threads(1):
         assert parallel.threads() == 1
     assert parallel.threads() == numba.get_num_threads()
-    assert parallel._workers().submit(parallel.threads).result() == 1
+    (worker,) = parallel._workers(1)
+    seen = []
+    worker.hand(lambda: seen.append(parallel.threads()), ())
+    assert worker.wait() is None
+    assert seen == [1]
 
 
 @njit(nogil=True)
@@ -190,16 +194,54 @@ def test_a_first_call_compiles_before_the_pool_starts(monkeypatch):
             out[i] = 2 * i
 
     seen = []
-    pool = parallel._workers()
+    workers = parallel._workers
 
     class Watching:
-        def submit(self, fn, *args):
-            seen.append(len(fn.signatures))  # what the pool thread would find
-            return pool.submit(fn, *args)
+        def __init__(self, worker):
+            self.worker = worker
 
-    monkeypatch.setattr(parallel, "_workers", lambda: Watching())
+        def hand(self, fn, args):
+            seen.append(len(fn.signatures))  # what the pool thread would find
+            self.worker.hand(fn, args)
+
+        def wait(self):
+            return self.worker.wait()
+
+    monkeypatch.setattr(parallel, "_workers", lambda n: [Watching(w) for w in workers(n)])
     out = np.zeros(9, np.int64)
     with _with_threads(2):
         run(fresh, out)
     np.testing.assert_array_equal(out, 2 * np.arange(9))
     assert seen == [1]
+
+
+@njit(nogil=True)
+def _hold(queue, release):
+    """Keeps its parallel call (and so the pool) busy until ``release[0]`` is set."""
+    claim(queue)
+    while claim_many(release, 0) == 0:  # an atomic read: it cannot be hoisted
+        pass
+
+
+def test_a_call_while_the_pool_is_busy_runs_alone():
+    """A parallel call from another Python thread while one uses the pool runs on its own
+    thread alone (one call of the kernel) and gets every item; the first call then ends."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    import threading
+
+    n = 64
+    release = np.zeros(1, np.int64)
+    visits, worker, workers = np.zeros(n, np.int64), np.full(n, -1, np.int64), new_queue()
+    with _with_threads(2):
+        first = threading.Thread(target=run, args=(_hold, release))
+        first.start()
+        while not parallel._run_lock.locked():
+            pass
+        run(_visit_blocks, n, 1, visits, workers, worker)
+        release[0] = 1
+        first.join(timeout=30)
+    assert not first.is_alive()
+    np.testing.assert_array_equal(visits, np.ones(n, np.int64))
+    assert workers[0] == 1  # ran alone
+    assert not parallel._run_lock.locked()
