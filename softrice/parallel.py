@@ -262,6 +262,7 @@ class _Worker:
                 function(*args)
             except BaseException as error:  # handed to the caller by wait()
                 self.error = error
+            del function, args  # hold no array of the job while waiting for the next
             self.done.release()
 
     def hand(self, function: Callable, args: tuple) -> None:

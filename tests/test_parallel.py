@@ -245,3 +245,20 @@ def test_a_call_while_the_pool_is_busy_runs_alone():
     np.testing.assert_array_equal(visits, np.ones(n, np.int64))
     assert workers[0] == 1  # ran alone
     assert not parallel._run_lock.locked()
+
+
+def test_the_pool_keeps_no_array_of_a_finished_call():
+    """After a parallel call returns, no pool thread holds its arrays (a frame's large
+    temporaries must be freed when the frame drops them)."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    import gc
+    import weakref
+
+    out = np.zeros(4096, np.int64)
+    with _with_threads(2):
+        run(_visit_blocks, out.size, 64, out, new_queue(), np.full(out.size, -1, np.int64))
+    alive = weakref.ref(out)
+    del out
+    gc.collect()
+    assert alive() is None
