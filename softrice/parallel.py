@@ -19,9 +19,13 @@ without ``prange``:
   value before (the fetch-and-add instruction), so every block goes to exactly one thread;
 - a kernel is an ordinary serial ``@njit(nogil=True)`` function whose first argument is the
   queue and which claims blocks until the index passes its last one;
-- :func:`run` calls that kernel on the Numba thread count of threads at once (the calling
-  thread and workers of a persistent pool of Python threads), all sharing one new queue. The
-  kernels release the GIL, so the threads run on all cores.
+- :func:`run` calls that kernel on up to the Numba thread count of threads at once (the
+  calling thread and workers of a persistent pool of Python threads), all sharing one new
+  queue. The kernels release the GIL, so the threads run on all cores. A worker that has not
+  woken by the time the calling thread's kernel returns (every block is claimed then) is
+  not waited for: its wake-up would only add latency, milliseconds when another program
+  has its core.
+- :func:`guided` sizes the blocks as OpenMP's guided schedule: a share of what is left.
 
 The result cannot depend on which thread ran a block as long as blocks write disjoint parts of
 the outputs, which keeps softrice's images identical for any thread count.
@@ -239,16 +243,21 @@ def threads() -> int:
 class _Worker:
     """One thread of the pool: waits for a job, runs it, says it is done.
 
-    Two locks hand the job over (the cheapest wake-up CPython has: a released lock wakes
-    the one thread blocked on it): ``given`` is released when a job is there, ``done`` when
-    it has run. An exception the job raises is kept for :meth:`wait`.
+    Locks hand the job over (the cheapest wake-up CPython has: a released lock wakes the
+    one thread blocked on it): ``given`` is released when a job is there, ``done`` when it
+    has run; ``state`` guards the job itself. A job the thread has not taken yet when the
+    caller finishes is withdrawn instead of waited for (:meth:`wait`): the caller's own
+    kernel returned, so every block was claimed, and the late thread would find nothing
+    left to do; waiting would only cost its wake-up, milliseconds when another program has
+    its core. An exception the job raises is kept for :meth:`wait`.
     """
 
     def __init__(self) -> None:
-        self.given, self.done = threading.Lock(), threading.Lock()
+        self.given, self.done, self.state = threading.Lock(), threading.Lock(), threading.Lock()
         self.given.acquire()
         self.done.acquire()
         self.job: tuple[Callable, tuple] | None = None
+        self.woken = False  # ``given`` released and not yet taken
         self.error: BaseException | None = None
         threading.Thread(target=self._serve, name="softrice-parallel", daemon=True).start()
 
@@ -256,22 +265,33 @@ class _Worker:
         _inside.worker = True
         while True:
             self.given.acquire()
-            function, args = self.job
-            self.job = None
+            with self.state:
+                self.woken = False
+                job, self.job = self.job, None
+            if job is None:  # withdrawn before this thread woke
+                continue
             try:
-                function(*args)
+                job[0](*job[1])
             except BaseException as error:  # handed to the caller by wait()
                 self.error = error
-            del function, args  # hold no array of the job while waiting for the next
+            del job  # hold no array of the job while waiting for the next
             self.done.release()
 
     def hand(self, function: Callable, args: tuple) -> None:
         """Start ``function(*args)`` on this thread."""
-        self.job = (function, args)
-        self.given.release()
+        with self.state:
+            self.job = (function, args)
+            if not self.woken:
+                self.woken = True
+                self.given.release()
 
     def wait(self) -> BaseException | None:
-        """Wait for the job to finish; the exception it raised, or None."""
+        """Withdraw the job if the thread has not taken it yet, else wait for it to finish;
+        the exception it raised, or None."""
+        with self.state:
+            withdrawn, self.job = self.job is not None, None
+        if withdrawn:
+            return None
         self.done.acquire()
         error, self.error = self.error, None
         return error
@@ -286,14 +306,16 @@ def _workers(n: int) -> list[_Worker]:
 
 
 def run(kernel: Callable, *args: object) -> None:
-    """Call ``kernel(queue, *args)`` on :func:`threads` threads at once, sharing one queue.
+    """Call ``kernel(queue, *args)`` on up to :func:`threads` threads, sharing one queue.
 
     The calling thread is one of them; the others come from a pool of Python threads
-    started on the first parallel call. Returns when every thread's call has returned;
-    an exception raised in any of them is raised here. While one call uses the pool, a
-    call from another Python thread runs on its own thread alone. A kernel's first call in a process
-    compiles it (or loads it from the cache) on the calling thread before the others start,
-    so compilation is never spread over the pool.
+    started on the first parallel call. Returns when the calling thread's call and every
+    worker's that started have returned (a worker that had not started by then is not
+    waited for, and will not start: the blocks were all claimed); an exception raised in
+    any of them is raised here. While one call uses the pool, a call from another Python
+    thread runs on its own thread alone. A kernel's first call in a process compiles it (or
+    loads it from the cache) on the calling thread before the others start, so compilation
+    is never spread over the pool.
 
     Parameters
     ----------

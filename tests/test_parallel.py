@@ -4,6 +4,7 @@ a slowed thread takes fewer blocks, and errors reach the caller."""
 from __future__ import annotations
 
 import sys
+import time
 
 import numba
 import numpy as np
@@ -49,7 +50,8 @@ def test_blocks_cover_every_item_exactly_once(n, block):
         with _with_threads(n_threads):
             run(_visit_blocks, n, block, visits, workers, worker)
         np.testing.assert_array_equal(visits, np.ones(n, np.int64))
-        assert workers[0] == n_threads  # one call per thread
+        # one call per thread at most: a thread that wakes after the work is gone is not waited for
+        assert 1 <= workers[0] <= n_threads
         # a block is one call's: the visiting call only changes at block boundaries
         changes = np.flatnonzero(np.diff(worker)) + 1
         assert np.all(changes % block == 0)
@@ -132,6 +134,8 @@ def test_threads_follow_numba_and_are_one_inside_the_pool():
     (worker,) = parallel._workers(1)
     seen = []
     worker.hand(lambda: seen.append(parallel.threads()), ())
+    while worker.job is not None:  # not taken yet (wait() would withdraw it)
+        time.sleep(0.001)
     assert worker.wait() is None
     assert seen == [1]
 
@@ -262,3 +266,19 @@ def test_the_pool_keeps_no_array_of_a_finished_call():
     del out
     gc.collect()
     assert alive() is None
+
+
+def test_a_job_not_taken_yet_is_withdrawn_and_never_runs():
+    """wait() on a job the thread has not taken returns at once and the job never runs;
+    the thread then runs the next job it is handed."""
+    (worker,) = parallel._workers(1)
+    ran = []
+    with worker.state:  # handed, but the thread not woken yet (as hand() before its release)
+        worker.job = (lambda: ran.append("first"), ())
+    assert worker.wait() is None  # withdrawn
+    assert worker.job is None
+    worker.hand(lambda: ran.append("second"), ())
+    while worker.job is not None:
+        time.sleep(0.001)
+    assert worker.wait() is None
+    assert ran == ["second"]
