@@ -123,7 +123,8 @@ def readme_lines(rows: list[list[str]]) -> str:
     return (
         f"{first}They are cached (`cache=True`), so the same command then took "
         f"{float(cached[1]):.1f} s (peak memory {cached[4]} MB; {tiny[4]} MB at 64x36) and "
-        f"`import softrice` {float(imp[1]):.2f} s (`python benchmarks/startup.py`)."
+        f"`import softrice` {float(imp[1]):.2f} s with Python's bytecode cache written "
+        "(`python benchmarks/startup.py`)."
     )
 
 

@@ -1,6 +1,6 @@
-"""Scratch (poolraster): the round trip of an empty parallel call, median of 2000.
+"""The round trip of an empty parallel call, median of 2000: what ``parallel.run`` costs.
 
-    python notes/poolraster/runcost.py
+    python benchmarks/parallel_cost.py
 
 ``run``: parallel.run of a kernel that claims nothing, on numba.get_num_threads() threads;
 ``prange``: an njit(parallel=True) loop of 2 iterations; ``direct``: the kernel called on

@@ -1,10 +1,10 @@
-"""Scratch (poolraster): per-stage A/B of two raster.py versions in one process.
+"""Per-stage A/B of two versions of ``softrice/raster.py`` in one process.
 
-    git show main:softrice/raster.py > /tmp/raster_main.py
-    python notes/poolraster/stage_ab.py /tmp/raster_main.py --threads 1 --reps 11
+    git show dec463b:softrice/raster.py > /tmp/raster_base.py
+    python benchmarks/raster_stages_ab.py /tmp/raster_base.py --threads 2 --reps 21
 
-Calls alternate (main, branch); per row and call the median ms of RasterResult.timings'
-stages, of the whole call (wall) and of the process CPU (all threads), branch/main in
+Calls alternate (before, after); per row and call the median ms of RasterResult.timings'
+stages, of the whole call (wall) and of the process CPU (all threads), after/before in
 parentheses, and whether both give the same bits. CPU close to wall at 2 threads means the
 machine gave the process one core in those minutes.
 """
@@ -13,10 +13,11 @@ import argparse
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numba
 
-sys.path.insert(0, "benchmarks")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 from raster_ab import load, same  # noqa: E402
 
