@@ -63,7 +63,7 @@ def _kernels(d: np.ndarray, radius: float, fov: float, sums: str) -> tuple[float
         return sat, _cpu(lambda: run(AS._fixed_box_kernel, ch, scale, table, half, out))
     hi, lo = np.zeros((h + 1, w + 1, n)), np.zeros((h + 1, w + 1, n))
     sat = _cpu(lambda: AS._sat(ch, hi, lo))
-    return sat, _cpu(lambda: run(AS._box_kernel, ch, hi, lo, half, out))
+    return sat, _cpu(lambda: AS._box_kernel(ch, hi, lo, half, out))
 
 
 def main(argv: list[str] | None = None) -> None:

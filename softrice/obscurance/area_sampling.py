@@ -131,7 +131,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numpy.typing import ArrayLike
 
 from softrice import parallel, validation
@@ -450,8 +450,8 @@ def _square_pieces(i, j, a, height, width, nx, wx, ny, wy):
     return (x1 - x0) * (y1 - y0)
 
 
-@njit(**_PARALLEL)
-def _box_kernel(queue, channels, hi, lo, half, out):
+@njit(cache=True, parallel=True)
+def _box_kernel(channels, hi, lo, half, out):
     """Mean of ``channels`` over the square ``[j + 1/2 -+ a] x [i + 1/2 -+ a]``
     (``a = half[i, j]``) clipped to the screen, each texel weighted by its covered area;
     ``hi + lo`` is the double-double SAT of ``channels``. The square is cut into 3 x 3
@@ -459,25 +459,24 @@ def _box_kernel(queue, channels, hi, lo, half, out):
     rectangle's sum ``B`` comes from four SAT entries, and what is rounded to float64 is
     ``B - n v`` (``n`` texels, ``v`` the pixel's own value, ``n v`` exact by TwoProd): sums of
     deviations from the pixel, small where the footprint is nearly flat and exactly 0 where
-    it is flat. Rows of pixels are the blocks claimed from ``queue``."""
-    channels, hi, lo = borrow(channels), borrow(hi), borrow(lo)
-    half, out = borrow(half), borrow(out)
+    it is flat. A ``prange`` loop over rows, not a claim kernel (``softrice.parallel``): its
+    scratch arrays are read and written for every pixel, and only a prange body's arrays are
+    known not to overlap; as a claim kernel it took 1.6x the time (214 against 134 ms at one
+    thread on 1280 x 720 x 4 channels, 2026-12-18). Area sampling's double-double sums are
+    not in the default frame, whose MBVO uses the fixed-point kernel below."""
     height, width, n_ch = channels.shape
-    nx = np.empty(4, np.int64)
-    ny = np.empty(4, np.int64)
-    wx = np.empty(3)
-    wy = np.empty(3)
-    # SAT differences along x at the 4 y nodes (double-double), every channel at once:
-    # the channels of a table entry are adjacent in memory
-    x_hi = np.empty((4, 3, n_ch))
-    x_lo = np.empty((4, 3, n_ch))
-    v_hi = np.empty(n_ch)  # the pixel's values, split once for TwoProd
-    v_lo = np.empty(n_ch)
-    deviation = np.empty(n_ch)
-    while True:
-        i = claim(queue)
-        if i >= height:
-            return
+    for i in prange(height):
+        nx = np.empty(4, np.int64)
+        ny = np.empty(4, np.int64)
+        wx = np.empty(3)
+        wy = np.empty(3)
+        # SAT differences along x at the 4 y nodes (double-double), every channel at once:
+        # the channels of a table entry are adjacent in memory
+        x_hi = np.empty((4, 3, n_ch))
+        x_lo = np.empty((4, 3, n_ch))
+        v_hi = np.empty(n_ch)  # the pixel's values, split once for TwoProd
+        v_lo = np.empty(n_ch)
+        deviation = np.empty(n_ch)
         for j in range(width):
             a = half[i, j]
             if not (a == a):
@@ -616,7 +615,7 @@ def _double_double_box_means(channels: np.ndarray, half_width: np.ndarray) -> np
     hi = np.zeros((h + 1, w + 1, n_ch))
     lo = np.zeros((h + 1, w + 1, n_ch))
     _sat(channels, hi, lo)
-    parallel.run(_box_kernel, channels, hi, lo, half_width, out)
+    _box_kernel(channels, hi, lo, half_width, out)
     return out
 
 
