@@ -2,7 +2,10 @@
 
     python benchmarks/parallel_cost.py
 
-``run``: parallel.run of a kernel that claims nothing, on numba.get_num_threads() threads;
+``run``: parallel.run of a kernel that claims nothing, on numba.get_num_threads() threads
+(the caller is done at once, so a worker that has not woken yet is withdrawn: what an empty
+call costs), and the same with ``parallel.START_TOGETHER`` (every worker wakes and runs it:
+the wake-up's round trip);
 ``prange``: an njit(parallel=True) loop of 2 iterations; ``direct``: the kernel called on
 this thread alone.
 """
@@ -29,8 +32,20 @@ def two(out):
 
 
 out = np.zeros(2)
+
+
+def together():
+    """run with every pool thread taking part: the wake-up's round trip."""
+    parallel.START_TOGETHER = True
+    try:
+        parallel.run(nothing, out)
+    finally:
+        parallel.START_TOGETHER = False
+
+
 calls = {
-    "run": lambda: parallel.run(nothing, out),
+    "run (a worker not woken yet is withdrawn)": lambda: parallel.run(nothing, out),
+    "run, every worker taking part": together,
     "prange": lambda: two(out),
     "direct": lambda: nothing(parallel.new_queue(), out),
 }

@@ -9,9 +9,10 @@ rasterizers schedule their tiles dynamically for this reason and because tiles d
 (Mesa's llvmpipe: each rasterizer thread takes the next bin of the scene).
 
 Numba's ``prange`` splits statically on its OpenMP layer (``tests/test_threading.py``), and
-every ``prange`` loop costs a second of compilation or more: Numba builds a separate parallel
-function (a *gufunc*) around the loop's body. softrice's parallel stages therefore run
-without ``prange``:
+every ``prange`` loop costs 0.4-3 s of compilation of its own: Numba builds a separate
+parallel function (a *gufunc*) around the loop's body (benchmarks/RESULTS.md, "Issue 15,
+fourth pass"). The parallel stages of the default frame therefore run without ``prange``
+(a few others, not in that frame, keep it):
 
 - a *queue* is one int64 counter holding the index of the next unclaimed block
   (:func:`new_queue`);
@@ -40,6 +41,7 @@ lessons/01_triangles.py introduces, and the frame's stages.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 
 import numba
@@ -51,7 +53,11 @@ from numba.extending import intrinsic
 _pool: list[_Worker] = []
 _pool_lock = threading.Lock()  # guards the pool's growth
 _run_lock = threading.Lock()  # one parallel call at a time uses the pool
-_inside = threading.local()  # set in the pool's threads: a kernel they run runs serially
+#: Tests set this True: every worker takes its job before the calling thread starts its own
+#: kernel, so that all threads claim blocks even of a small input (a race between blocks
+#: can then fail a test); off, a caller that finishes first withdraws a late worker's job.
+START_TOGETHER = False
+_inside = threading.local()  # marks the pool's own threads: threads() is 1 there
 
 
 def new_queue(workers: int = 1) -> np.ndarray:
@@ -112,8 +118,8 @@ def claim(typingctx, queue):
             context, builder, signature.args[0], array, [context.get_constant(types.intp, 0)]
         )
         one = context.get_constant(types.int64, 1)
-        # "monotonic": the counter is all the threads share while they run; run() waits
-        # for every thread before anything reads the blocks' outputs
+        # "monotonic": the counter is all the threads share while they run; run() returns
+        # after every thread that claimed a block has finished it
         return builder.atomic_rmw("add", counter, one, "monotonic")
 
     return types.int64(queue), codegen
@@ -158,9 +164,9 @@ def guided(queue, n, smallest):
     each claim takes a share of what is left, ``left / (2 workers)`` items but at least
     ``smallest``. Large contiguous blocks while much is left (few claims, neighbouring items
     on one thread, as a static split), small ones at the end (a slowed thread holds up
-    little). ``lo >= n``: nothing is left. The size is computed from a plain read of the
-    counter: a stale read changes a block's size only; the blocks stay disjoint, since the
-    claim itself is atomic.
+    little). ``lo >= n``: nothing is left. The size is computed from an atomic read of the
+    counter (adding 0); another thread may claim in between, which changes this block's
+    size only: the blocks stay disjoint, since the claim itself is atomic.
 
     Examples
     --------
@@ -168,7 +174,7 @@ def guided(queue, n, smallest):
     >>> [guided(q, 100, 1) for _ in range(4)]
     [(0, 25), (25, 43), (43, 57), (57, 67)]
     """
-    size = max((n - queue[0]) // (2 * queue[1]), smallest)
+    size = max((n - claim_many(queue, 0)) // (2 * queue[1]), smallest)
     lo = claim_many(queue, size)
     return lo, min(lo + size, n)
 
@@ -227,8 +233,8 @@ def threads() -> int:
     Returns
     -------
     int
-        1 inside a kernel that :func:`run` started (no nested parallelism), else
-        ``numba.get_num_threads()``.
+        1 on a thread of the pool (a Python function it runs, e.g. in a test, runs no
+        parallel call of its own), else ``numba.get_num_threads()``.
 
     Examples
     --------
@@ -292,8 +298,16 @@ class _Worker:
             withdrawn, self.job = self.job is not None, None
         if withdrawn:
             return None
-        self.done.acquire()
+        interrupted = None
+        while True:  # the job runs on: wait for it even if this thread is interrupted
+            try:
+                self.done.acquire()
+                break
+            except BaseException as signal:  # Ctrl-C: raised once the job is done
+                interrupted = signal
         error, self.error = self.error, None
+        if interrupted is not None:
+            raise interrupted
         return error
 
 
@@ -314,8 +328,9 @@ def run(kernel: Callable, *args: object) -> None:
     waited for, and will not start: the blocks were all claimed); an exception raised in
     any of them is raised here. While one call uses the pool, a call from another Python
     thread runs on its own thread alone. A kernel's first call in a process compiles it (or
-    loads it from the cache) on the calling thread before the others start, so compilation
-    is never spread over the pool.
+    loads it from the cache) on the calling thread before the others start, so the first
+    compilation is timed on that thread; a later call with new argument types compiles on
+    whichever thread reaches it first (Numba's compiler lock lets one compile).
 
     Parameters
     ----------
@@ -356,13 +371,18 @@ def run(kernel: Callable, *args: object) -> None:
         queue = new_queue(n)
         if not kernel.signatures:  # its first call here: compile or load it on this thread
             kernel.compile(tuple(kernel.typeof_pyval(a) for a in (queue, *args)))
-        others = _workers(n - 1)
-        for worker in others:
-            worker.hand(kernel, (queue, *args))
+        handed: list[_Worker] = []
         try:
+            for worker in _workers(n - 1):
+                worker.hand(kernel, (queue, *args))
+                handed.append(worker)
+            if START_TOGETHER:
+                for worker in handed:
+                    while worker.job is not None:  # not taken yet
+                        time.sleep(0)
             kernel(queue, *args)
         finally:
-            errors = [worker.wait() for worker in others]
+            errors = [worker.wait() for worker in handed]
         for error in errors:
             if error is not None:
                 raise error

@@ -67,9 +67,8 @@ HALF_PIXEL = SUBPIXEL // 2
 TILE = 64  # tile edge in pixels
 LINE = 64  # bytes in a cache line
 BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
-BLOCK = 4096  # vertices or triangles a thread claims at a time (softrice/parallel.py)
-# Fewer vertices or triangles than this are set up on the calling thread alone: waking the
-# pool's threads costs about as much as they would save (see _run)
+BLOCK = 4096  # the fewest vertices or triangles a thread claims at a time (parallel.guided)
+# Fewer vertices or triangles than this are set up on the calling thread alone (see _run)
 PARALLEL_ITEMS = 8 * BLOCK
 RESOLVE_ROWS = 4  # the fewest rows of the resolve a thread claims at a time
 NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
@@ -578,9 +577,10 @@ def _raster_tiles(
     count,
 ):  # fmt: skip
     """Rasterize every tile's list into `depth`/`sub_id` (or, with count.size > 0, only
-    count covering triangles per sample), tiles claimed from ``queue`` one at a time: a
-    thread slowed by another program takes fewer of them. Tiles own disjoint pixels: no
-    races.
+    count covering triangles per sample), tiles claimed from ``queue`` by a guided
+    schedule (:func:`parallel.guided`: a share of the tiles left, row by row, down to single
+    tiles), so that a thread slowed by another program takes fewer of them. Tiles own
+    disjoint pixels: no races.
     """
     start, items, tri_xy, tri_z = borrow(start), borrow(items), borrow(tri_xy), borrow(tri_z)
     bbox = borrow(bbox)
@@ -939,8 +939,8 @@ class _Setup:
 def _run(kernel, items, *args) -> None:
     """``parallel.run(kernel, *args)`` for a kernel over ``items`` vertices or triangles, or
     the kernel on this thread alone (one queue, every block) when there are fewer than
-    ``PARALLEL_ITEMS``: a parallel call returns a tenth of a millisecond or so after its
-    last block, the time a thread takes to set up ~10^4 triangles."""
+    ``PARALLEL_ITEMS``: a pool thread takes 20-100 us to wake, about the time this thread
+    needs to set up 10^4 triangles, so below that it would arrive when little is left."""
     if items < PARALLEL_ITEMS:
         kernel(parallel.new_queue(), *args)
     else:

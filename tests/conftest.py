@@ -22,14 +22,19 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 @pytest.fixture
 def at_threads():
     """``at_threads(n, fn, *args, **kwargs)``: ``fn``'s result with Numba's thread count set
-    to ``n`` (which ``softrice.parallel.run`` uses), restored afterwards."""
+    to ``n`` (which ``softrice.parallel.run`` uses) and every pool thread taking its job
+    before the caller starts (``parallel.START_TOGETHER``), restored afterwards."""
+
+    from softrice import parallel
 
     def call(n, fn, *args, **kwargs):
-        previous = numba.get_num_threads()
+        previous, together = numba.get_num_threads(), parallel.START_TOGETHER
         numba.set_num_threads(n)
+        parallel.START_TOGETHER = True  # every thread takes part, also on small inputs
         try:
             return fn(*args, **kwargs)
         finally:
             numba.set_num_threads(previous)
+            parallel.START_TOGETHER = together
 
     return call

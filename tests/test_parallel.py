@@ -240,8 +240,9 @@ def test_a_call_while_the_pool_is_busy_runs_alone():
     with _with_threads(2):
         first = threading.Thread(target=run, args=(_hold, release))
         first.start()
+        deadline = time.monotonic() + 30
         while not parallel._run_lock.locked():
-            pass
+            assert time.monotonic() < deadline, "the first call never took the pool"
         run(_visit_blocks, n, 1, visits, workers, worker)
         release[0] = 1
         first.join(timeout=30)
@@ -251,27 +252,77 @@ def test_a_call_while_the_pool_is_busy_runs_alone():
     assert not parallel._run_lock.locked()
 
 
-def test_the_pool_keeps_no_array_of_a_finished_call():
-    """After a parallel call returns, no pool thread holds its arrays (a frame's large
-    temporaries must be freed when the frame drops them)."""
+@njit(nogil=True)
+def _together(queue, arrived, out):
+    """Every caller waits for the other before it claims: both threads take part."""
+    claim_many(arrived, 1)
+    while claim_many(arrived, 0) < 2:  # an atomic read
+        pass
+    while True:
+        i = claim(queue)
+        if i >= out.size:
+            return
+        out[i] += 1
+
+
+def test_the_pool_keeps_no_array_of_a_finished_call(monkeypatch):
+    """After a parallel call in which the pool thread took part returns, no pool thread
+    holds its arrays (a frame's large temporaries must be freed when the frame drops them)."""
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 Numba threads")
     import gc
     import weakref
 
-    out = np.zeros(4096, np.int64)
+    monkeypatch.setattr(parallel, "START_TOGETHER", True)
+    out, arrived = np.zeros(4096, np.int64), new_queue()
     with _with_threads(2):
-        run(_visit_blocks, out.size, 64, out, new_queue(), np.full(out.size, -1, np.int64))
+        run(_together, arrived, out)
+    assert arrived[0] == 2  # both threads ran the kernel
+    np.testing.assert_array_equal(out, np.ones(4096, np.int64))
     alive = weakref.ref(out)
     del out
     gc.collect()
     assert alive() is None
 
 
+def test_a_pool_thread_hands_its_error_to_the_caller(monkeypatch):
+    """A job that raises on a pool thread: wait() returns the error, and run() raises an
+    error a worker reports."""
+    (worker,) = parallel._workers(1)
+
+    def fails():
+        raise ValueError("on the pool thread")
+
+    worker.hand(fails, ())
+    while worker.job is not None:  # taken
+        time.sleep(0.001)
+    error = worker.wait()
+    assert isinstance(error, ValueError) and "pool thread" in str(error)
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        return
+
+    class Failing:
+        def hand(self, fn, args):
+            pass
+
+        def wait(self):
+            return ValueError("reported by a worker")
+
+    monkeypatch.setattr(parallel, "_workers", lambda n: [Failing() for _ in range(n)])
+    out = np.zeros(9, np.int64)
+    with _with_threads(2), pytest.raises(ValueError, match="reported by a worker"):
+        run(_visit_blocks, out.size, 1, out, new_queue(), np.full(9, -1, np.int64))
+    np.testing.assert_array_equal(out, np.ones(9, np.int64))  # the caller did every block
+
+
 def test_a_job_not_taken_yet_is_withdrawn_and_never_runs():
     """wait() on a job the thread has not taken returns at once and the job never runs;
     the thread then runs the next job it is handed."""
     (worker,) = parallel._workers(1)
+    worker.hand(lambda: None, ())  # first let the thread take and finish a job: it is idle
+    while worker.job is not None:
+        time.sleep(0.001)
+    assert worker.wait() is None
     ran = []
     with worker.state:  # handed, but the thread not woken yet (as hand() before its release)
         worker.job = (lambda: ran.append("first"), ())
@@ -282,3 +333,35 @@ def test_a_job_not_taken_yet_is_withdrawn_and_never_runs():
         time.sleep(0.001)
     assert worker.wait() is None
     assert ran == ["second"]
+
+
+def test_an_interrupted_wait_still_waits_for_the_job():
+    """Ctrl-C while the caller waits for a pool thread's job: the KeyboardInterrupt comes
+    once the job is done, and the thread then serves the next job normally."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach the main thread only")
+    worker = parallel._Worker()
+    log = []
+
+    def job(name, seconds):
+        time.sleep(seconds)
+        log.append(name)
+
+    worker.hand(job, ("first", 0.4))
+    while worker.job is not None:
+        time.sleep(0.001)
+    timer = threading.Timer(
+        0.1, lambda: signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+    )
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        worker.wait()
+    assert log == ["first"]  # raised after the job finished, not while it ran
+    worker.hand(job, ("second", 0.2))
+    while worker.job is not None:
+        time.sleep(0.001)
+    assert worker.wait() is None
+    assert log == ["first", "second"]  # waited for the second job too
