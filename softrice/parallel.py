@@ -40,6 +40,7 @@ lessons/01_triangles.py introduces, and the frame's stages.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -255,7 +256,11 @@ class _Worker:
     caller finishes is withdrawn instead of waited for (:meth:`wait`): the caller's own
     kernel returned, so every block was claimed, and the late thread would find nothing
     left to do; waiting would only cost its wake-up, milliseconds when another program has
-    its core. An exception the job raises is kept for :meth:`wait`.
+    its core. An exception the job raises is kept for :meth:`wait`. The thread runs on any
+    CPU but the one the caller was on when it handed the job: woken by the caller while
+    another program holds the other core, the scheduler tended to put it on the caller's
+    core, and the two threads shared one (a draw loaded took one thread's time; kept off it,
+    1.5x instead of 1.8x: ``benchmarks/load_stages.py``).
     """
 
     def __init__(self) -> None:
@@ -269,6 +274,8 @@ class _Worker:
 
     def _serve(self) -> None:
         _inside.worker = True
+        allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+        kept_off = -1
         while True:
             self.given.acquire()
             with self.state:
@@ -276,6 +283,9 @@ class _Worker:
                 job, self.job = self.job, None
             if job is None:  # withdrawn before this thread woke
                 continue
+            if job[2] != kept_off and len(allowed) > 1:
+                kept_off = job[2]
+                os.sched_setaffinity(0, (allowed - {kept_off}) or allowed)
             try:
                 job[0](*job[1])
             except BaseException as error:  # handed to the caller by wait()
@@ -283,10 +293,11 @@ class _Worker:
             del job  # hold no array of the job while waiting for the next
             self.done.release()
 
-    def hand(self, function: Callable, args: tuple) -> None:
-        """Start ``function(*args)`` on this thread."""
+    def hand(self, function: Callable, args: tuple, keep_off: int = -1) -> None:
+        """Start ``function(*args)`` on this thread, run on any CPU but ``keep_off`` (-1:
+        any CPU)."""
         with self.state:
-            self.job = (function, args)
+            self.job = (function, args, keep_off)
             if not self.woken:
                 self.woken = True
                 self.given.release()
@@ -309,6 +320,22 @@ class _Worker:
         if interrupted is not None:
             raise interrupted
         return error
+
+
+_libc_getcpu: Callable[[], int] | None = None
+
+
+def _current_cpu() -> int:
+    """The CPU this thread runs on now (glibc's ``sched_getcpu``), or -1 where unknown."""
+    global _libc_getcpu
+    if _libc_getcpu is None:
+        try:
+            import ctypes
+
+            _libc_getcpu = ctypes.CDLL("libc.so.6").sched_getcpu
+        except (OSError, AttributeError):  # not glibc
+            _libc_getcpu = lambda: -1  # noqa: E731
+    return int(_libc_getcpu())
 
 
 def _workers(n: int) -> list[_Worker]:
@@ -373,8 +400,9 @@ def run(kernel: Callable, *args: object) -> None:
             kernel.compile(tuple(kernel.typeof_pyval(a) for a in (queue, *args)))
         handed: list[_Worker] = []
         try:
+            here = _current_cpu()
             for worker in _workers(n - 1):
-                worker.hand(kernel, (queue, *args))
+                worker.hand(kernel, (queue, *args), here)
                 handed.append(worker)
             if START_TOGETHER:
                 for worker in handed:

@@ -204,9 +204,9 @@ def test_a_first_call_compiles_before_the_pool_starts(monkeypatch):
         def __init__(self, worker):
             self.worker = worker
 
-        def hand(self, fn, args):
+        def hand(self, fn, args, keep_off=-1):
             seen.append(len(fn.signatures))  # what the pool thread would find
-            self.worker.hand(fn, args)
+            self.worker.hand(fn, args, keep_off)
 
         def wait(self):
             return self.worker.wait()
@@ -302,7 +302,7 @@ def test_a_pool_thread_hands_its_error_to_the_caller(monkeypatch):
         return
 
     class Failing:
-        def hand(self, fn, args):
+        def hand(self, fn, args, keep_off=-1):
             pass
 
         def wait(self):
@@ -325,7 +325,7 @@ def test_a_job_not_taken_yet_is_withdrawn_and_never_runs():
     assert worker.wait() is None
     ran = []
     with worker.state:  # handed, but the thread not woken yet (as hand() before its release)
-        worker.job = (lambda: ran.append("first"), ())
+        worker.job = (lambda: ran.append("first"), (), -1)
     assert worker.wait() is None  # withdrawn
     assert worker.job is None
     worker.hand(lambda: ran.append("second"), ())
@@ -365,3 +365,25 @@ def test_an_interrupted_wait_still_waits_for_the_job():
         time.sleep(0.001)
     assert worker.wait() is None
     assert log == ["first", "second"]  # waited for the second job too
+
+
+def test_a_pool_thread_runs_off_the_callers_cpu():
+    """The pool thread that takes a call's job may run on every allowed CPU but the one the
+    caller was on (so that the scheduler cannot stack both on one core)."""
+    import os
+
+    allowed = os.sched_getaffinity(0)
+    if len(allowed) < 2 or numba.config.NUMBA_NUM_THREADS < 2 or parallel._current_cpu() < 0:
+        pytest.skip("needs 2 CPUs, 2 Numba threads and sched_getcpu")
+    (worker,) = parallel._workers(1)
+    seen = []
+
+    def where():
+        seen.append(os.sched_getaffinity(0))
+
+    for cpu in sorted(allowed)[:2]:
+        worker.hand(where, (), cpu)
+        while worker.job is not None:
+            time.sleep(0.001)
+        assert worker.wait() is None
+        assert seen[-1] == allowed - {cpu}
