@@ -250,25 +250,24 @@ def threads() -> int:
 class _Worker:
     """One thread of the pool: waits for a job, runs it, says it is done.
 
-    Locks hand the job over (the cheapest wake-up CPython has: a released lock wakes the
-    one thread blocked on it): ``given`` is released when a job is there, ``done`` when it
-    has run; ``state`` guards the job itself. A job the thread has not taken yet when the
-    caller finishes is withdrawn instead of waited for (:meth:`wait`): the caller's own
-    kernel returned, so every block was claimed, and the late thread would find nothing
-    left to do; waiting would only cost its wake-up, milliseconds when another program has
-    its core. An exception the job raises is kept for :meth:`wait`. The thread runs on any
-    CPU but the one the caller was on when it handed the job: woken by the caller while
-    another program holds the other core, the scheduler tended to put it on the caller's
-    core, and the two threads shared one (a draw loaded took one thread's time; kept off it,
-    1.5x instead of 1.8x: ``benchmarks/load_stages.py``).
+    Locks hand the job over (the cheapest wake-up CPython has: a released lock wakes the one
+    thread blocked on it): ``given`` is released when a job is there (unlocked, a wake-up is
+    pending), ``done`` when it has run; ``state`` guards the job itself. A job the thread has
+    not taken yet when the caller finishes is withdrawn instead of waited for (:meth:`wait`):
+    the caller's own kernel returned, so every block was claimed, and the late thread would find
+    nothing left to do; waiting would only cost its wake-up, milliseconds when another program
+    has its core. An exception the job raises is kept for :meth:`wait`. The thread runs on any
+    CPU but the one the caller was on when it handed the job: woken by the caller while another
+    program holds the other core, the scheduler tended to put it on the caller's core, and the
+    two threads shared one (a draw loaded took one thread's time; kept off it, 1.4-1.6x instead
+    of 1.8x: ``benchmarks/load_stages.py``).
     """
 
     def __init__(self) -> None:
         self.given, self.done, self.state = threading.Lock(), threading.Lock(), threading.Lock()
         self.given.acquire()
         self.done.acquire()
-        self.job: tuple[Callable, tuple] | None = None
-        self.woken = False  # ``given`` released and not yet taken
+        self.job: tuple[Callable, tuple, int] | None = None
         self.error: BaseException | None = None
         threading.Thread(target=self._serve, name="softrice-parallel", daemon=True).start()
 
@@ -279,7 +278,6 @@ class _Worker:
         while True:
             self.given.acquire()
             with self.state:
-                self.woken = False
                 job, self.job = self.job, None
             if job is None:  # withdrawn before this thread woke
                 continue
@@ -298,8 +296,7 @@ class _Worker:
         any CPU)."""
         with self.state:
             self.job = (function, args, keep_off)
-            if not self.woken:
-                self.woken = True
+            if self.given.locked():  # else a wake-up is pending: the thread takes this job
                 self.given.release()
 
     def wait(self) -> BaseException | None:

@@ -23,8 +23,9 @@ rasterizer. It follows what GPUs do, so a learner can read each step:
    affine in screen space), test less-than against a buffer cleared to 1.0.
 5. **Binning**: the screen is cut into tiles of ``TILE`` x ``TILE`` pixels; triangles are
    listed per tile in submission order and tiles are rasterized in parallel, each thread
-   taking the next tile from a shared counter (``softrice/parallel.py``: a thread slowed by
-   another program takes fewer). Every tile owns its pixels, so there is no race on the
+   taking the next run of tiles from a shared counter (``softrice/parallel.py``'s guided
+   schedule: a share of what is left, down to single tiles, so a thread slowed by another
+   program takes fewer). Every tile owns its pixels, so there is no race on the
    depth buffer and the result is bit-identical for any thread count (ties go to the earlier
    triangle, as on a GPU). Within a tile a triangle is drawn row by row, each row's span of
    covered samples found from the edge functions, or column by column when it is much
@@ -265,7 +266,8 @@ def _project(x, y, z, w, width, height):
 @njit(cache=True, nogil=True)
 def _project_vertices(queue, clip, width, height, gx, gy, fx, fy, fz, fq, code):
     """Outcode of every vertex and, inside every plane, its window position, depth and
-    1/w; blocks of ``BLOCK`` vertices claimed from ``queue`` (run by :func:`parallel.run`)."""
+    1/w; blocks of vertices (guided, at least ``BLOCK``) claimed from ``queue`` (run by
+    :func:`parallel.run`)."""
     clip, fx, fy, fz, fq = borrow(clip), borrow(fx), borrow(fy), borrow(fz), borrow(fq)
     code = borrow(code)
     n = clip.shape[0]
@@ -284,7 +286,8 @@ def _project_vertices(queue, clip, width, height, gx, gy, fx, fy, fz, fq, code):
 @njit(cache=True, nogil=True)
 def _classify(queue, faces, code, status):
     """Status of every triangle from its corners' outcodes: 0 outside one plane (dropped),
-    1 inside every plane, 2 needs clipping; blocks of ``BLOCK`` claimed from ``queue``."""
+    1 inside every plane, 2 needs clipping; blocks (guided, at least ``BLOCK``) claimed
+    from ``queue``."""
     faces, code, status = borrow(faces), borrow(code), borrow(status)
     m = faces.shape[0]
     while True:
@@ -415,8 +418,8 @@ def _setup(queue, faces, clip_v, status, fx, fy, fz, cull, max_offset, width, he
     y pointing down in window space. Each drawn triangle's corners are also copied, in
     clockwise order on screen, into ``tri_xy[s]`` (x0, y0, x1, y1, x2, y2 in fixed point)
     and ``tri_z[s]`` (window depths): the tiles then read one row per triangle, in order,
-    instead of gathering its vertices from all over the vertex arrays. Blocks of ``BLOCK``
-    triangles are claimed from ``queue``.
+    instead of gathering its vertices from all over the vertex arrays. Blocks of triangles
+    (guided, at least ``BLOCK``) are claimed from ``queue``.
     """
     faces, clip_v, status, fx = borrow(faces), borrow(clip_v), borrow(status), borrow(fx)
     fy, fz = borrow(fy), borrow(fz)
