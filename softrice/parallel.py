@@ -18,8 +18,9 @@ fourth pass"). The parallel stages of the default frame therefore run without ``
   (:func:`new_queue`);
 - :func:`claim`, called inside a kernel, atomically adds one to the counter and returns the
   value before (the fetch-and-add instruction), so every block goes to exactly one thread;
-- a kernel is an ordinary serial ``@njit(nogil=True)`` function whose first argument is the
-  queue and which claims blocks until the index passes its last one;
+- a kernel is an ordinary serial ``@njit(nogil=True)`` function (:data:`KERNEL` holds the
+  options a prange body would get) whose first argument is the queue and which claims
+  blocks until the index passes its last one;
 - :func:`run` calls that kernel on up to the Numba thread count of threads at once (the
   calling thread and workers of a persistent pool of Python threads), all sharing one new
   queue. The kernels release the GIL, so the threads run on all cores. A worker that has not
@@ -54,6 +55,11 @@ from numba.extending import intrinsic
 _pool: list[_Worker] = []
 _pool_lock = threading.Lock()  # guards the pool's growth
 _run_lock = threading.Lock()  # one parallel call at a time uses the pool
+#: ``numba.njit`` options of a claim kernel: cached, releasing the GIL, and IEEE division
+#: (a zero divisor gives inf or NaN), as a ``prange`` loop's body compiles, without the
+#: zero-divisor checks that cost serial kernels speed: ``@njit(**parallel.KERNEL)``.
+KERNEL = {"cache": True, "nogil": True, "error_model": "numpy"}
+
 #: Tests set this True: every worker takes its job before the calling thread starts its own
 #: kernel, so that all threads claim blocks even of a small input (a race between blocks
 #: can then fail a test); off, a caller that finishes first withdraws a late worker's job.

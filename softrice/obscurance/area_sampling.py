@@ -155,10 +155,6 @@ SUMS = ("double-double", "fixed")
 #: Half-width of the summed-area square in units of r_px: a square of half-width a has the
 #: per-axis variance a^2 / 3 of the chord-weighted disk's 0.2 r_px^2 (module docstring).
 SAT_HALF_WIDTH = math.sqrt(0.6)
-#: The parallel kernels' options (``softrice.parallel``): released GIL, and IEEE division
-#: (a zero divisor gives inf or NaN) as a ``prange`` loop's body compiles, without the
-#: zero-divisor checks that cost the serial kernels speed.
-_PARALLEL = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
 # --------------------------------------------------------------------------- footprint lookup
@@ -292,7 +288,7 @@ def _bilinear_add(flat, table, k, x0, fx, y0, fy, weight, acc):
         acc[c] += weight * ((1.0 - fy) * top + fy * bot)
 
 
-@njit(**_PARALLEL)
+@njit(**parallel.KERNEL)
 def _lookup_kernel(queue, flat, table, level, tx, fx, ty, fy, out):
     """The trilinear lookup of every pixel into ``out``, rows claimed from ``queue``."""
     flat, table, level = borrow(flat), borrow(table), borrow(level)
@@ -390,7 +386,7 @@ def _sat(channels: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> None:
     parallel.run(_sat_columns, hi, lo)
 
 
-@njit(**_PARALLEL)
+@njit(**parallel.KERNEL)
 def _sat_rows(queue, channels, hi, lo):
     """The double-double prefix sums along each row claimed from ``queue`` (``_sat``)."""
     channels, hi, lo = borrow(channels), borrow(hi), borrow(lo)
@@ -406,7 +402,7 @@ def _sat_rows(queue, channels, hi, lo):
                 )
 
 
-@njit(**_PARALLEL)
+@njit(**parallel.KERNEL)
 def _sat_columns(queue, hi, lo):
     """The double-double sums down the ``_SAT_BLOCK`` columns of each block claimed from
     ``queue`` (``_sat``)."""
@@ -641,7 +637,7 @@ def _fixed_sat(channels: np.ndarray, scale: np.ndarray, table: np.ndarray) -> No
     parallel.run(_fixed_sat_columns, table)
 
 
-@njit(**_PARALLEL)
+@njit(**parallel.KERNEL)
 def _fixed_sat_rows(queue, channels, scale, table):
     """The fixed-point prefix sums along each row claimed from ``queue`` (``_fixed_sat``)."""
     channels, scale, table = borrow(channels), borrow(scale), borrow(table)
@@ -655,7 +651,7 @@ def _fixed_sat_rows(queue, channels, scale, table):
                 table[i + 1, j + 1, c] = table[i + 1, j, c] + _to_fixed(channels[i, j, c], scale[c])
 
 
-@njit(**_PARALLEL)
+@njit(**parallel.KERNEL)
 def _fixed_sat_columns(queue, table):
     """The sums down the ``_SAT_BLOCK`` columns of each block claimed from ``queue``
     (``_fixed_sat``)."""
@@ -672,7 +668,7 @@ def _fixed_sat_columns(queue, table):
                     table[i, j, c] += table[i - 1, j, c]
 
 
-@njit(**_PARALLEL)
+@njit(**parallel.KERNEL)
 def _fixed_box_kernel(queue, channels, scale, table, half, out):
     """As :func:`_box_kernel` from the int64 table of :func:`_fixed_sat`: each of the
     3 x 3 rectangles' deviation ``B - n v`` from the pixel's fixed-point value ``v`` is an

@@ -465,7 +465,7 @@ def _hausdorff_scalar(m1, m2, m3, m4, zf, alpha, c):
 _BLOCK = 4096
 
 
-@njit(**_JIT, nogil=True)
+@njit(**parallel.KERNEL)
 def _kernel(queue, b, z_f, alpha, depth_bias, c, hausdorff, out):
     """The shadow intensity of every fragment into ``out``, blocks of ``_BLOCK`` fragments
     claimed from ``queue`` (``parallel.run``)."""
@@ -514,7 +514,7 @@ def _canonical_scalar(m1, m2, m3, m4, zp, alpha, c, out_z, out_w):
     out_w[1], out_w[2] = one, zero
 
 
-@njit(**_JIT, nogil=True)
+@njit(**parallel.KERNEL)
 def _canonical_kernel(queue, b, z_p, alpha, c, out_z, out_w):
     """The canonical representation of every texel into ``out_z`` and ``out_w``, blocks of
     ``_BLOCK`` texels claimed from ``queue`` (``parallel.run``)."""

@@ -78,10 +78,6 @@ MAX_RADIUS = 32.0  # texels
 #: How far (texels) the rasterizer's sub-pixel snapping moves a shadow map's vertices in u
 #: and v: the receiver plane is lowered by that much of its gradient.
 SNAP = 0.5 / SUBPIXEL
-#: The parallel kernel's options (``softrice.parallel``): released GIL, and IEEE division
-#: (a zero divisor gives inf or NaN) as a ``prange`` loop's body compiles, without the
-#: zero-divisor checks that cost the serial kernels speed.
-_PARALLEL = {"cache": True, "nogil": True, "error_model": "numpy"}
 #: The per-pixel functions the kernel calls, inlined into it: called, they made the lookup
 #: 1.7x slower (a ``prange`` loop's body got them inlined by LLVM).
 _LEAF = {"cache": True, "inline": "always"}
@@ -343,7 +339,7 @@ def _tap(maps, c, size, u, v, d, gu, gv, plane, bilinear):
     return lit
 
 
-@njit(**_PARALLEL)
+@njit(**parallel.KERNEL)
 def _lookup(queue, position, normal, cascade, matrices, maps, texel_world, depth_range,
             to_light, basis, shear, offsets, n_taps, rotate, seed, bias_c, bias_s, bias_n,
             reach_bias, plane, grazing, bilinear, out):  # fmt: skip
