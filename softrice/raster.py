@@ -28,8 +28,9 @@ rasterizer. It follows what GPUs do, so a learner can read each step:
    program takes fewer). Every tile owns its pixels, so there is no race on the
    depth buffer and the result is bit-identical for any thread count (ties go to the earlier
    triangle, as on a GPU). Within a tile a triangle is drawn row by row, each row's span of
-   covered samples found from the edge functions, or column by column when it is much
-   taller than wide (a sliver seen edge-on).
+   covered samples walked exactly from the row above (each edge's bound ``floor(E / |a|)``
+   and its remainder, as a DDA walks a line) and depth-tested in groups of ``LANES``
+   columns, or column by column when it is much taller than wide (a sliver seen edge-on).
 6. **Resolve** (the visibility buffer): per sample the id of the nearest triangle; per pixel
    the perspective-correct barycentrics ``b_k = (l_k / w_k) / sum_j (l_j / w_j)`` of the
    original triangle, where ``l_k`` are the screen-space barycentrics.
@@ -72,6 +73,7 @@ BLOCK = 4096  # the fewest vertices or triangles a thread claims at a time (para
 # Fewer vertices or triangles than this are set up on the calling thread alone (see _run)
 PARALLEL_ITEMS = 8 * BLOCK
 RESOLVE_ROWS = 4  # the fewest rows of the resolve a thread claims at a time
+LANES = 8  # columns of a row drawn at a time (_draw_lanes)
 NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
@@ -670,67 +672,161 @@ def _raster_tile(
                 _raster_columns(s, j, e, (a0, a1, a2), (b0, b1, b2), d, plane, box, depth,
                                 sub_id, count)  # fmt: skip
             else:
-                _raster_rows(s, j, e, (a0, a1, a2), (b0, b1, b2), d, plane, box, depth,
-                             sub_id, count)  # fmt: skip
+                _raster_rows(s, j, e, (a0, a1, a2), (b0, b1, b2), d, plane, box, (tx0, tx1),
+                             depth, sub_id, count)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _raster_rows(s, j, e, a, b, d, plane, box, depth, sub_id, count):
+def _walk_start(e, s, t):
+    """The state of one edge's walk down the rows: with ``m = |s|`` (1 when ``s == 0``),
+    ``q = floor(e / m)`` and ``r = e - q m`` at the first row, and the same split of the
+    step ``t`` per row: ``q`` then bounds the covered columns exactly (see _raster_rows)."""
+    m = abs(s) if s != 0 else 1
+    q = e // m
+    qt = t // m
+    return q, e - q * m, m, qt, t - qt * m
+
+
+@njit(cache=True, inline="always")
+def _walk_step(q, r, m, qt, rt):
+    """The walk one row down: ``q += floor(t / m)`` plus the carry of the remainders."""
+    r += rt
+    carry = r >= m
+    return q + qt + carry, r - m if carry else r
+
+
+@njit(cache=True, inline="always")
+def _walk_bounds(q, s, n):
+    """Column offsets ``[lo, hi]`` within ``0..n`` where ``e + s c >= 0``: for ``s > 0``
+    ``c >= ceil(-e / s) = -q``, for ``s < 0`` ``c <= floor(e / -s) = q``, for ``s == 0``
+    every column or none (``q = e``)."""
+    lo = -q if s > 0 else 0
+    hi = q if s < 0 else (n if (s > 0 or q >= 0) else -1)
+    return lo, hi
+
+
+@njit(cache=True, inline="always")
+def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
     """Draw triangle ``s`` at sample ``j`` in the rows of ``box = (c0, c1, r0, r1)``.
 
     ``e`` are the edge values at the sample of (c0, r0), stepping by ``a_k SUBPIXEL`` per
     column and ``b_k SUBPIXEL`` per row; ``d`` is that sample's offset (dx, dy) from corner
-    0 and ``plane = (z0, dzdx, dzdy)`` the depth plane. A row narrower than ``NARROW``
-    columns tests the edge functions in each column; a wider one first gets the span of
-    covered columns, so the inner loop only interpolates depth and tests it.
+    0 and ``plane = (z0, dzdx, dzdy)`` the depth plane. Each row's span of covered columns
+    is exact integer arithmetic walked from row to row (an edge's bound ``floor(e / |s|)``
+    and its remainder, as a DDA walks a line), so the inner loop only interpolates depth
+    and tests it.
     """
     c0, c1, r0, r1 = box
     z0, dzdx, dzdy = plane
-    e0_row, e1_row, e2_row = e
+    n = c1 - c0
+    x_c0 = d[0] - c0 * SUBPIXEL  # sample x minus x0 is x_c0 + col SUBPIXEL
     s0, s1, s2 = a[0] * SUBPIXEL, a[1] * SUBPIXEL, a[2] * SUBPIXEL  # per column
     t0, t1, t2 = b[0] * SUBPIXEL, b[1] * SUBPIXEL, b[2] * SUBPIXEL  # per row
-    narrow = c1 - c0 < NARROW  # a few columns: scan them; else find the span first
-    # reciprocals for _row_span (divisions are slow: only where spans are wanted)
-    inv0 = 1.0 / s0 if s0 != 0 and not narrow else 0.0
-    inv1 = 1.0 / s1 if s1 != 0 and not narrow else 0.0
-    inv2 = 1.0 / s2 if s2 != 0 and not narrow else 0.0
+    if n < NARROW:  # a few columns: test each one
+        _narrow_rows(s, j, e, (s0, s1, s2), (t0, t1, t2), d, plane, box, depth, sub_id,
+                     count)  # fmt: skip
+        return
+    q0, rem0, m0, qt0, rt0 = _walk_start(e[0], s0, t0)
+    q1, rem1, m1, qt1, rt1 = _walk_start(e[1], s1, t1)
+    q2, rem2, m2, qt2, rt2 = _walk_start(e[2], s2, t2)
     for row in range(r0, r1 + 1):
-        e0, e1, e2 = e0_row, e1_row, e2_row
-        e0_row, e1_row, e2_row = e0_row + t0, e1_row + t1, e2_row + t2
-        if narrow:  # a few columns: test each one
-            lo, hi = c1 + 1, c0 - 1
-            for col in range(c0, c1 + 1):
-                if (e0 | e1 | e2) >= 0:
-                    lo, hi = min(lo, col), col
-                e0 += s0
-                e1 += s1
-                e2 += s2
-        else:
-            lo, hi = _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, c1 - c0)
-            lo, hi = c0 + lo, c0 + hi
+        lo0, hi0 = _walk_bounds(q0, s0, n)
+        lo1, hi1 = _walk_bounds(q1, s1, n)
+        lo2, hi2 = _walk_bounds(q2, s2, n)
+        q0, rem0 = _walk_step(q0, rem0, m0, qt0, rt0)
+        q1, rem1 = _walk_step(q1, rem1, m1, qt1, rt1)
+        q2, rem2 = _walk_step(q2, rem2, m2, qt2, rt2)
+        lo = c0 + max(lo0, lo1, lo2)
+        hi = c0 + min(hi0, hi1, hi2)
         if lo > hi:
             continue
         if count.size > 0:
             for col in range(lo, hi + 1):
                 count[j, row, col] += 1
             continue
-        # sample y minus y0 in this row and sample x minus x0 at column lo (exact in
+        # sample y minus y0 in this row; sample x minus x0 is x_c0 + col SUBPIXEL (exact in
         # float64: below 2**53)
         z_row = z0 + dzdy * np.float64(d[1] + (row - r0) * SUBPIXEL)
-        dx = np.float64(d[0] + (lo - c0) * SUBPIXEL)
+        if sub_id.size == 0:  # depth alone (sub_id[0, 0] is empty too)
+            _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth[j, row], sub_id[0, 0])
+        else:
+            _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth[j, row], sub_id[j, row])
+
+
+@njit(cache=True, inline="always")
+def _narrow_rows(s, j, e, step, row_step, d, plane, box, depth, sub_id, count):
+    """:func:`_raster_rows` for a box of fewer than ``NARROW`` columns: each row tests the
+    edge functions in every column (cheaper than setting up the walk for a few)."""
+    c0, c1, r0, r1 = box
+    z0, dzdx, dzdy = plane
+    s0, s1, s2 = step
+    t0, t1, t2 = row_step
+    e0_row, e1_row, e2_row = e
+    for row in range(r0, r1 + 1):
+        e0, e1, e2 = e0_row, e1_row, e2_row
+        e0_row, e1_row, e2_row = e0_row + t0, e1_row + t1, e2_row + t2
+        lo, hi = c1 + 1, c0 - 1
+        for col in range(c0, c1 + 1):
+            if (e0 | e1 | e2) >= 0:
+                lo, hi = min(lo, col), col
+            e0 += s0
+            e1 += s1
+            e2 += s2
+        if lo > hi:
+            continue
+        if count.size > 0:
+            for col in range(lo, hi + 1):
+                count[j, row, col] += 1
+            continue
+        z_row = z0 + dzdy * np.float64(d[1] + (row - r0) * SUBPIXEL)
+        x_lo = np.float64(d[0] + (lo - c0) * SUBPIXEL)
         depth_span = depth[j, row, lo : hi + 1]
         if sub_id.size == 0:
             for i in range(hi + 1 - lo):  # from 0: Numba vectorizes this loop
-                z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+                z = np.float32(max(z_row + dzdx * (x_lo + 256.0 * i), 0.0))
                 depth_span[i] = min(z, depth_span[i])
             continue
         id_span = sub_id[j, row, lo : hi + 1]
         for i in range(hi + 1 - lo):
-            z = np.float32(max(z_row + dzdx * (dx + 256.0 * i), 0.0))
+            z = np.float32(max(z_row + dzdx * (x_lo + 256.0 * i), 0.0))
             # branch-free depth test (the tile owns these pixels: no race)
             nearer = z < depth_span[i]
             id_span[i] = s if nearer else id_span[i]
             depth_span[i] = z if nearer else depth_span[i]
+
+
+@njit(cache=True, inline="always")
+def _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth_row, id_row):
+    """Depth-test columns ``lo..hi`` of one row (and write ``s`` into ``id_row`` where
+    nearer, unless it is empty), ``LANES`` columns at a time:
+    each group has a fixed number of lanes, shifted left to stay inside ``window`` (the
+    tile's first and last column: this thread owns them) and masked to the span, so that
+    the loop's trip count does not vary with the span (a varying one costs a mispredicted
+    branch per row). ``x_c0 + col SUBPIXEL`` is column col's sample x minus x0."""
+    first, last = window
+    # a count known at run time only (LANES, or the width of a narrower tile): LLVM then
+    # vectorizes the loop instead of unrolling it into scalar code
+    lanes = min(LANES, last + 1 - first)
+    limit = last + 1 - lanes
+    x_row = np.float64(x_c0)
+    for start in range(lo, hi + 1, lanes):
+        base = min(start, limit)
+        depth_lanes = depth_row[base : base + lanes]
+        if id_row.size == 0:
+            for i in range(lanes):
+                col = base + i
+                z = np.float32(max(z_row + dzdx * (x_row + np.float64(col * SUBPIXEL)), 0.0))
+                z = z if (col >= start) & (col <= hi) else np.float32(np.inf)
+                depth_lanes[i] = min(z, depth_lanes[i])
+            continue
+        id_lanes = id_row[base : base + lanes]
+        for i in range(lanes):
+            col = base + i
+            z = np.float32(max(z_row + dzdx * (x_row + np.float64(col * SUBPIXEL)), 0.0))
+            z = z if (col >= start) & (col <= hi) else np.float32(np.inf)
+            nearer = z < depth_lanes[i]
+            id_lanes[i] = s if nearer else id_lanes[i]
+            depth_lanes[i] = z if nearer else depth_lanes[i]
 
 
 @njit(cache=True)

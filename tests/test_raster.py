@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from reference_raster import reference_coverage
 
 import softrice as sr
-from softrice import transforms
+from softrice import raster, transforms
 from softrice.raster import coverage_count, rasterize
 
 
@@ -491,6 +491,46 @@ def test_drawn_ids_match_exact_reference(samples):
         assert covered_set((res.triangle == 0).astype(np.int32)) == expected, k
         res = rasterize(clip, np.array([[0, 1, 2]]), 39, 40, samples, bary=False, ids=False)
         assert covered_set((res.depth < 1.0).astype(np.int32)) == expected, k
+
+
+@pytest.mark.parametrize("width", [70, 71, 72, 75])
+def test_rows_into_a_narrow_last_tile_match_exact_reference(width):
+    # a wide triangle's rows are drawn in groups of LANES columns kept inside the tile: at
+    # x = 64 groups are shifted left, and the last tile is width - 64 columns wide (6, 7 and
+    # fewer than LANES = 8 columns; 8; 11); coverage of ids and depth-only drawing checked
+    rng = np.random.default_rng(width)
+    for k in range(12):
+        x = rng.integers(2 * 50, 2 * width + 6, size=3)
+        y = rng.integers(-4, 2 * 30, size=3)
+        xy = np.stack([x, y], 1) / 2.0
+        expected = reference_coverage(xy, width, 30, 4)
+        clip, face = window_to_clip(xy, width, 30), np.array([[0, 1, 2]])
+        res = rasterize(clip, face, width, 30, 4, bary=False)
+        assert covered_set((res.triangle == 0).astype(np.int32)) == expected, k
+        alone = rasterize(clip, face, width, 30, 4, bary=False, ids=False)
+        assert alone.depth.tobytes() == res.depth.tobytes(), k
+
+
+@pytest.mark.parametrize("first, last", [(0, 63), (64, 70), (128, 133)])
+def test_row_groups_stay_inside_their_tile(first, last):
+    # _draw_lanes reads and writes whole groups of LANES columns (masked to the span): they
+    # must stay inside the tile's columns first..last, which no other thread writes. Columns
+    # outside hold NaN, which any write would turn into a number (min(inf, NaN) is inf)
+    for ids in (np.full(150, -7, np.int32), np.zeros(0, np.int32)):
+        for lo in range(first, last + 1):
+            for hi in range(lo, last + 1):
+                row = np.full(150, np.nan, np.float32)
+                row[first : last + 1] = 1.0
+                id_row = ids.copy()
+                raster._draw_lanes(3, lo, hi, (first, last), 0.25, 0.0, 0, row, id_row)
+                inside = np.zeros(150, bool)
+                inside[lo : hi + 1] = True
+                tile = np.zeros(150, bool)
+                tile[first : last + 1] = True
+                assert np.isnan(row[~tile]).all(), (lo, hi)
+                assert (row[inside] == 0.25).all() and (row[tile & ~inside] == 1.0).all()
+                if id_row.size:
+                    assert (id_row[inside] == 3).all() and (id_row[~inside] == -7).all()
 
 
 @pytest.mark.parametrize("samples", [1, 4])
