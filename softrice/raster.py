@@ -30,7 +30,9 @@ rasterizer. It follows what GPUs do, so a learner can read each step:
    triangle, as on a GPU). Within a tile a triangle is drawn row by row, each row's span of
    covered samples walked exactly from the row above (each edge's bound ``floor(E / |a|)``
    and its remainder, as a DDA walks a line) and depth-tested in groups of ``LANES``
-   columns, or column by column when it is much taller than wide (a sliver seen edge-on).
+   columns; a box narrower than ``NARROW`` columns as one such group per row whose lanes
+   test the edge functions themselves; column by column when it is much taller than wide
+   (a sliver seen edge-on).
 6. **Resolve** (the visibility buffer): per sample the id of the nearest triangle; per pixel
    the perspective-correct barycentrics ``b_k = (l_k / w_k) / sum_j (l_j / w_j)`` of the
    original triangle, where ``l_k`` are the screen-space barycentrics.
@@ -73,8 +75,9 @@ BLOCK = 4096  # the fewest vertices or triangles a thread claims at a time (para
 # Fewer vertices or triangles than this are set up on the calling thread alone (see _run)
 PARALLEL_ITEMS = 8 * BLOCK
 RESOLVE_ROWS = 4  # the fewest rows of the resolve a thread claims at a time
-LANES = 8  # columns of a row drawn at a time (_draw_lanes)
-NARROW = 6  # triangles narrower than this many columns are tested pixel by pixel
+LANES = 16  # columns of a wide row drawn at a time (_draw_lanes)
+NARROW = 16  # boxes narrower than this many columns: each row one group of lanes
+TALL = 6  # boxes with this many rows or more, over twice their columns, drawn in columns
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
 # fixed-point values are < 2**29 and edge functions (products of differences) < 2**61.
@@ -654,9 +657,9 @@ def _raster_tile(
         r0 = max(bbox[s, 1], ty0)
         r1 = min(bbox[s, 3], ty1)
         box = (c0, c1, r0, r1)
-        # columns for a triangle over twice as tall as wide (and taller than NARROW), rows
+        # columns for a triangle over twice as tall as wide (and at least TALL rows), rows
         # otherwise: a column's span costs about two narrow rows' column scans
-        tall = r1 - r0 >= NARROW and r1 - r0 > 2 * (c1 - c0)
+        tall = r1 - r0 >= TALL and r1 - r0 > 2 * (c1 - c0)
         for j in range(n_samples):
             sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
             sy0 = r0 * SUBPIXEL + HALF_PIXEL + oy[j]  # sample y in row r0
@@ -711,10 +714,11 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
 
     ``e`` are the edge values at the sample of (c0, r0), stepping by ``a_k SUBPIXEL`` per
     column and ``b_k SUBPIXEL`` per row; ``d`` is that sample's offset (dx, dy) from corner
-    0 and ``plane = (z0, dzdx, dzdy)`` the depth plane. Each row's span of covered columns
-    is exact integer arithmetic walked from row to row (an edge's bound ``floor(e / |s|)``
-    and its remainder, as a DDA walks a line), so the inner loop only interpolates depth
-    and tests it.
+    0 and ``plane = (z0, dzdx, dzdy)`` the depth plane. A box narrower than ``NARROW``
+    columns is drawn by :func:`_narrow_lanes`. In a wider one each row's span of covered
+    columns is walked exactly from the row above (an edge's bound ``floor(e / |s|)`` and
+    its remainder, as a DDA walks a line), so that the inner loop (:func:`_draw_lanes`) only
+    interpolates depth and tests it; ``count`` (coverage_count) is always drawn so.
     """
     c0, c1, r0, r1 = box
     z0, dzdx, dzdy = plane
@@ -722,9 +726,9 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
     x_c0 = d[0] - c0 * SUBPIXEL  # sample x minus x0 is x_c0 + col SUBPIXEL
     s0, s1, s2 = a[0] * SUBPIXEL, a[1] * SUBPIXEL, a[2] * SUBPIXEL  # per column
     t0, t1, t2 = b[0] * SUBPIXEL, b[1] * SUBPIXEL, b[2] * SUBPIXEL  # per row
-    if n < NARROW:  # a few columns: test each one
-        _narrow_rows(s, j, e, (s0, s1, s2), (t0, t1, t2), d, plane, box, depth, sub_id,
-                     count)  # fmt: skip
+    if n < NARROW and count.size == 0:  # a few columns: one group of lanes per row
+        _narrow_lanes(s, j, e, (s0, s1, s2), (t0, t1, t2), d, plane, box, window, depth,
+                      sub_id)  # fmt: skip
         return
     q0, rem0, m0, qt0, rt0 = _walk_start(e[0], s0, t0)
     q1, rem1, m1, qt1, rt1 = _walk_start(e[1], s1, t1)
@@ -754,45 +758,44 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
 
 
 @njit(cache=True, inline="always")
-def _narrow_rows(s, j, e, step, row_step, d, plane, box, depth, sub_id, count):
-    """:func:`_raster_rows` for a box of fewer than ``NARROW`` columns: each row tests the
-    edge functions in every column (cheaper than setting up the walk for a few)."""
+def _narrow_lanes(s, j, e, step, row_step, d, plane, box, window, depth, sub_id):
+    """Draw a box of fewer than ``NARROW`` columns: each row is one group of 8 or ``NARROW``
+    lanes holding the box (kept inside ``window``, the tile's columns, as in
+    :func:`_draw_lanes`), each lane testing the edge functions at its own sample. Lanes
+    outside the triangle are masked; the group's size varies little (a varying loop count
+    costs a mispredicted branch per row)."""
     c0, c1, r0, r1 = box
     z0, dzdx, dzdy = plane
     s0, s1, s2 = step
     t0, t1, t2 = row_step
-    e0_row, e1_row, e2_row = e
+    first, last = window
+    group = 8 if c1 - c0 < 8 else NARROW  # lanes holding the box
+    lanes = min(group, last + 1 - first)
+    base = min(c0, last + 1 - lanes)
+    x_base = np.float64(d[0] + (base - c0) * SUBPIXEL)
+    # edge values at the sample of (base, r0)
+    shift = base - c0
+    e0_row, e1_row, e2_row = e[0] + s0 * shift, e[1] + s1 * shift, e[2] + s2 * shift
     for row in range(r0, r1 + 1):
         e0, e1, e2 = e0_row, e1_row, e2_row
         e0_row, e1_row, e2_row = e0_row + t0, e1_row + t1, e2_row + t2
-        lo, hi = c1 + 1, c0 - 1
-        for col in range(c0, c1 + 1):
-            if (e0 | e1 | e2) >= 0:
-                lo, hi = min(lo, col), col
-            e0 += s0
-            e1 += s1
-            e2 += s2
-        if lo > hi:
-            continue
-        if count.size > 0:
-            for col in range(lo, hi + 1):
-                count[j, row, col] += 1
-            continue
         z_row = z0 + dzdy * np.float64(d[1] + (row - r0) * SUBPIXEL)
-        x_lo = np.float64(d[0] + (lo - c0) * SUBPIXEL)
-        depth_span = depth[j, row, lo : hi + 1]
+        depth_lanes = depth[j, row, base : base + lanes]
         if sub_id.size == 0:
-            for i in range(hi + 1 - lo):  # from 0: Numba vectorizes this loop
-                z = np.float32(max(z_row + dzdx * (x_lo + 256.0 * i), 0.0))
-                depth_span[i] = min(z, depth_span[i])
+            for i in range(lanes):
+                inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
+                z = np.float32(max(z_row + dzdx * (x_base + 256.0 * i), 0.0))
+                z = z if inside else np.float32(np.inf)
+                depth_lanes[i] = min(z, depth_lanes[i])
             continue
-        id_span = sub_id[j, row, lo : hi + 1]
-        for i in range(hi + 1 - lo):
-            z = np.float32(max(z_row + dzdx * (x_lo + 256.0 * i), 0.0))
-            # branch-free depth test (the tile owns these pixels: no race)
-            nearer = z < depth_span[i]
-            id_span[i] = s if nearer else id_span[i]
-            depth_span[i] = z if nearer else depth_span[i]
+        id_lanes = sub_id[j, row, base : base + lanes]
+        for i in range(lanes):
+            inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
+            z = np.float32(max(z_row + dzdx * (x_base + 256.0 * i), 0.0))
+            z = z if inside else np.float32(np.inf)
+            nearer = z < depth_lanes[i]
+            id_lanes[i] = s if nearer else id_lanes[i]
+            depth_lanes[i] = z if nearer else depth_lanes[i]
 
 
 @njit(cache=True, inline="always")
@@ -832,7 +835,7 @@ def _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth_row, id_row):
 @njit(cache=True)
 def _raster_columns(s, j, e, a, b, d, plane, box, depth, sub_id, count):
     """:func:`_raster_rows` with rows and columns swapped: each column of ``box`` gets the
-    span of covered rows (it has ``NARROW`` rows or more). A sample's depth is the same
+    span of covered rows (it has ``TALL`` rows or more). A sample's depth is the same
     sum in the same order, ``(z0 + dzdy dy) + dzdx dx``, so both give the same bits."""
     c0, c1, r0, r1 = box
     z0, dzdx, dzdy = plane

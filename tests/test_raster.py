@@ -477,8 +477,9 @@ def test_wide_triangles_match_exact_reference(points, samples):
 
 @pytest.mark.parametrize("samples", [1, 4])
 def test_drawn_ids_match_exact_reference(samples):
-    # rasterize() draws with the depth test, whose loops differ from coverage_count's: rows of
-    # compact triangles 6-23 columns wide test every column at once, others use spans.
+    # rasterize() draws with the depth test, whose loops differ from coverage_count's: boxes
+    # under NARROW (16) columns one group of lanes per row, each lane testing the edges;
+    # wider ones in spans.
     # Triangles 4-22 pixels wide on a half-pixel lattice (edges through samples), 39 columns
     # so that rows end mid-tile; ids and depth-only drawing both checked.
     rng = np.random.default_rng(7 + samples)
@@ -531,6 +532,31 @@ def test_row_groups_stay_inside_their_tile(first, last):
                 assert (row[inside] == 0.25).all() and (row[tile & ~inside] == 1.0).all()
                 if id_row.size:
                     assert (id_row[inside] == 3).all() and (id_row[~inside] == -7).all()
+
+
+@pytest.mark.parametrize("first, last", [(0, 63), (64, 70), (128, 133)])
+def test_narrow_groups_hold_the_box_inside_their_tile(first, last):
+    # _narrow_lanes draws each row of a box narrower than NARROW as one group of lanes: the
+    # group must hold the box's columns c0..c1 and stay inside the tile's first..last. With
+    # edge functions that are >= 0 everywhere every lane of the group draws; columns outside
+    # the tile hold NaN, which any write would turn into a number
+    inside_all = (0, 0, 0)
+    for sub_id in (np.full((1, 2, 150), -7, np.int32), np.zeros((0, 0, 0), np.int32)):
+        for c0 in range(first, last + 1):
+            for c1 in range(c0, min(last, c0 + raster.NARROW - 1) + 1):
+                depth = np.full((1, 2, 150), np.nan, np.float32)
+                depth[:, :, first : last + 1] = 1.0
+                ids = sub_id.copy()
+                raster._narrow_lanes(3, 0, inside_all, inside_all, inside_all, (0, 0),
+                                     (0.25, 0.0, 0.0), (c0, c1, 0, 1), (first, last), depth,
+                                     ids)  # fmt: skip
+                tile = np.zeros(150, bool)
+                tile[first : last + 1] = True
+                assert np.isnan(depth[:, :, ~tile]).all(), (c0, c1)
+                assert (depth[:, :, c0 : c1 + 1] == 0.25).all(), (c0, c1)
+                if ids.size:
+                    assert (ids[:, :, c0 : c1 + 1] == 3).all()
+                    assert ((ids == 3) == (depth == 0.25)).all()
 
 
 @pytest.mark.parametrize("samples", [1, 4])
