@@ -205,23 +205,50 @@ def _validate_geometry(clip: object, faces: object) -> tuple[np.ndarray, np.ndar
             f"and dtype {c.dtype}"
         )
     c = np.ascontiguousarray(c, dtype=np.float64)
-    if not np.all(np.isfinite(c)):
-        bad = int(np.flatnonzero(~np.all(np.isfinite(c), axis=1))[0])
-        raise ValueError(f"clip must be finite: row {bad} is {c[bad].tolist()} (NaN or Inf)")
     f = np.asarray(faces)
     if f.dtype.kind not in "iu" or f.ndim != 2 or f.shape[1] != 3:
         raise ValueError(
             f"faces must be an (M, 3) array of integer vertex indices, got shape {f.shape} "
             f"and dtype {f.dtype}"
         )
-    if f.size and (f.min() < 0 or f.max() >= len(c)):
-        raise ValueError(
-            f"faces must index the {len(c)} rows of clip (0..{len(c) - 1}), "
-            f"got indices from {f.min()} to {f.max()}"
-        )
     if len(c) >= 2**31 - 1 or len(f) >= 2**31 // 8:
         raise ValueError("clip and faces must have fewer than 2**31 rows and 2**28 faces")
-    return c, np.ascontiguousarray(f, dtype=np.int32)
+    f = np.ascontiguousarray(f)
+    if f.dtype in (np.int32, np.int64):  # one pass over both, converting int64 faces
+        f32 = f if f.dtype == np.int32 else np.empty(f.shape, np.int32)
+        finite, lo, hi = _geometry_range(c.reshape(-1), f.reshape(-1), f32.reshape(-1))
+    else:
+        finite, f32 = bool(np.all(np.isfinite(c))), None
+        lo, hi = (int(f.min()), int(f.max())) if f.size else (0, 0)
+    if not finite:
+        bad = int(np.flatnonzero(~np.all(np.isfinite(c), axis=1))[0])
+        raise ValueError(f"clip must be finite: row {bad} is {c[bad].tolist()} (NaN or Inf)")
+    if f.size and (lo < 0 or hi >= len(c)):
+        raise ValueError(
+            f"faces must index the {len(c)} rows of clip (0..{len(c) - 1}), "
+            f"got indices from {lo} to {hi}"
+        )
+    return c, f32 if f32 is not None else f.astype(np.int32)
+
+
+@njit(cache=True, nogil=True)
+def _geometry_range(clip, faces, out):
+    """Whether every clip coordinate is finite, and the smallest and largest face index
+    (0, 0 for none); the indices are also copied into ``out`` unless it is ``faces``. One
+    pass over each array (three NumPy reductions and a conversion read the faces four
+    times)."""
+    finite = True
+    for i in range(clip.size):
+        finite &= np.isfinite(clip[i])
+    lo = faces[0] if faces.size else 0
+    hi = lo
+    copy = out.ctypes.data != faces.ctypes.data
+    for i in range(faces.size):
+        v = faces[i]
+        lo, hi = min(lo, v), max(hi, v)
+        if copy:
+            out[i] = v
+    return finite, lo, hi
 
 
 # --------------------------------------------------------------------------------------

@@ -420,6 +420,29 @@ def test_bad_geometry_raises(clip, faces, match):
         rasterize(clip, np.asarray(faces), 8, 8)
 
 
+@pytest.mark.parametrize("dtype", [np.int32, np.int64, np.uint16, ">i4"])
+def test_face_index_types_are_checked_and_draw_alike(dtype):
+    # int32 and int64 faces are checked (and int64 converted) in one pass of a kernel, other
+    # integer types by NumPy: same checks, same drawing. 2**32 + 1 would wrap to the valid
+    # index 1 in int32: it must be refused before any conversion
+    clip = window_to_clip([[1.0, 1.0], [7.0, 2.0], [2.0, 7.0], [6.5, 6.5]], 8, 8)
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    expected = rasterize(clip, faces.astype(np.int32), 8, 8)
+    got = rasterize(clip, faces.astype(dtype), 8, 8)
+    assert got.triangle.tobytes() == expected.triangle.tobytes()
+    assert got.depth.tobytes() == expected.depth.tobytes()
+    with pytest.raises(ValueError, match="got indices from 0 to 4"):
+        rasterize(clip, np.array([[0, 1, 4]], dtype), 8, 8)
+    with pytest.raises(ValueError, match="finite"):
+        rasterize(np.where(np.arange(4)[:, None] == 3, np.nan, clip), faces.astype(dtype), 8, 8)
+    if np.dtype(dtype) == np.int64:
+        with pytest.raises(ValueError, match="faces must index"):
+            rasterize(clip, np.array([[0, 2**32 + 1, 2]], dtype), 8, 8)
+    if np.dtype(dtype).kind == "i":
+        with pytest.raises(ValueError, match="got indices from -1 to 2"):
+            rasterize(clip, np.array([[0, -1, 2]], dtype), 8, 8)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
