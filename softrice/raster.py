@@ -1373,4 +1373,5 @@ def warm_up() -> float:
     faces = np.array([[0, 1, 2]], np.int32)
     rasterize(clip, faces, 4, 4)
     coverage_count(clip, faces, 4, 4)
+    _validate_geometry(clip, faces.astype(np.int64))  # meshes' faces are often int64
     return time.perf_counter() - t

@@ -270,16 +270,20 @@ def _tiny(options: Mapping[str, object]) -> dict[str, object]:
 
 
 def _warm_here(s) -> None:
-    """The one kernel of the shadow stage this process compiles: the G-buffer's float32
-    samples into light space (``cascades._apply``; the camera's clip coordinates, float64,
-    compile in the tiny render: one kernel, so both signatures in one process)."""
+    """The two kernels of the shadow stage this process compiles, each a second signature
+    of one the tiny render compiled (so both in one process): the G-buffer's float32
+    samples into light space (``cascades._apply``; the camera's clip coordinates are
+    float64) and the check of the shadow maps' int32 faces (``raster._validate_geometry``;
+    the camera's merged faces are int64)."""
     if s.shadows.shadow_filter is None:
         return
+    from softrice import raster
     from softrice.shadows import cascades
 
     samples = np.zeros((4, 3), np.float32)
     samples.flags.writeable = False  # as the G-buffer's
     cascades._apply(np.eye(4), samples)
+    raster._validate_geometry(np.zeros((3, 4)), np.zeros((1, 3), np.int32))
 
 
 def _last_line(stream) -> str:
