@@ -376,6 +376,11 @@ def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
     triangle and the index of its first fan triangle (set only where status is 2). The
     buffers are allocated here, so the kernel compiles no allocator."""
     todo = np.flatnonzero(status == 2)
+    if todo.size == 0:  # the usual case: nothing to clip, no kernel call
+        nsub, first = np.zeros(len(faces), np.int32), np.empty(len(faces), np.int64)
+        none_i, none_f = np.zeros(0, np.int64), np.zeros(0, np.float64)
+        tri = np.zeros((0, 3), np.int32)
+        return none_i, none_i, none_f, none_f, np.zeros((0, 3)), tri, tri[:, 0], nsub, first
     cap_v, cap_t = todo.size * _MAX_POLY, todo.size * (_MAX_POLY - 2)
     vx, vy = np.empty(cap_v, np.int64), np.empty(cap_v, np.int64)
     vz, vq = np.empty(cap_v, np.float64), np.empty(cap_v, np.float64)
