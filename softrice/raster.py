@@ -377,7 +377,8 @@ def _clip_triangles(clip, faces, code, status, width, height, gx, gy):
     buffers are allocated here, so the kernel compiles no allocator."""
     todo = np.flatnonzero(status == 2)
     if todo.size == 0:  # the usual case: nothing to clip, no kernel call
-        nsub, first = np.zeros(len(faces), np.int32), np.empty(len(faces), np.int64)
+        # (both are read only where status is 2)
+        nsub, first = np.empty(len(faces), np.int32), np.empty(len(faces), np.int64)
         none_i, none_f = np.zeros(0, np.int64), np.zeros(0, np.float64)
         tri = np.zeros((0, 3), np.int32)
         return none_i, none_i, none_f, none_f, np.zeros((0, 3)), tri, tri[:, 0], nsub, first
@@ -1085,9 +1086,12 @@ def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
     """Stages 1 to 3 and binning: clip, project, set up and bin every triangle."""
     gx, gy = guard_band(width, height)
     n, m = len(clip), len(faces)
-    fx, fy = np.zeros(n, np.int64), np.zeros(n, np.int64)
-    fz, fq = np.zeros(n, np.float64), np.zeros(n, np.float64)
-    code = np.zeros(n, np.int32)
+    # not zeroed: every vertex gets its code, and a vertex's window position, depth and 1/w
+    # (written where it is inside every plane) are read only for triangles drawn unclipped,
+    # whose corners are all inside
+    fx, fy = np.empty(n, np.int64), np.empty(n, np.int64)
+    fz, fq = np.empty(n, np.float64), np.empty(n, np.float64)
+    code = np.empty(n, np.int32)
     _run(_project_vertices, n, clip, width, height, gx, gy, fx, fy, fz, fq, code)
     status = np.empty(m, np.int8)
     _run(_classify, m, faces, code, status)
