@@ -569,49 +569,6 @@ def _is_top_left(ax, ay, bx, by):
     return dy < 0 or (dy == 0 and bx > ax)
 
 
-@njit(cache=True, inline="always")
-def _edge_bounds(e, step, inv_step, n):
-    """Float bounds (lo, hi) on the column offset c in [0, n] with e + step c >= 0,
-    written as selects rather than branches (the sign of step is unpredictable)."""
-    t = -e * inv_step  # where the edge crosses the row, in columns from c0
-    lo = np.ceil(t) if step > 0 else 0.0
-    hi = np.floor(t) if step < 0 else np.float64(n)
-    return (lo, hi) if (step != 0 or e >= 0) else (1.0, 0.0)
-
-
-@njit(cache=True, inline="always")
-def _inside(e0, e1, e2, s0, s1, s2, c):
-    return ((e0 + s0 * c) | (e1 + s1 * c) | (e2 + s2 * c)) >= 0
-
-
-@njit(cache=True)
-def _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, n):
-    """The covered column offsets [lo, hi] (within 0..n) of one row of a triangle.
-
-    e_k are the (biased) edge values at offset 0 and s_k their steps per column. The
-    crossings are estimated in floating point, then corrected with exact integer edge
-    tests at both ends, so the span is exact (a row of a triangle is one interval). A
-    column is a row with the roles of x and y swapped. Not inlined: compiled once for the
-    row and the column loops (inlined into both it cost ~1.5 s more compile, and ran
-    no faster).
-    """
-    lo0, hi0 = _edge_bounds(e0, s0, inv0, n)
-    lo1, hi1 = _edge_bounds(e1, s1, inv1, n)
-    lo2, hi2 = _edge_bounds(e2, s2, inv2, n)
-    lo = np.int64(max(lo0, lo1, lo2, 0.0))
-    hi = np.int64(min(hi0, hi1, hi2, np.float64(n)))
-    # each estimate is within one column of the exact bound, also when lo > hi
-    while lo <= hi and not _inside(e0, e1, e2, s0, s1, s2, lo):
-        lo += 1
-    while lo > 0 and _inside(e0, e1, e2, s0, s1, s2, lo - 1):
-        lo -= 1
-    while hi >= lo and not _inside(e0, e1, e2, s0, s1, s2, hi):
-        hi -= 1
-    while hi < n and _inside(e0, e1, e2, s0, s1, s2, hi + 1):
-        hi += 1
-    return lo, hi
-
-
 @njit(cache=True, nogil=True)
 def _raster_tiles(
     queue, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width, height, depth, sub_id,
@@ -868,21 +825,26 @@ def _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth_row, id_row):
 @njit(cache=True)
 def _raster_columns(s, j, e, a, b, d, plane, box, depth, sub_id, count):
     """:func:`_raster_rows` with rows and columns swapped: each column of ``box`` gets the
-    span of covered rows (it has ``TALL`` rows or more). A sample's depth is the same
-    sum in the same order, ``(z0 + dzdy dy) + dzdx dx``, so both give the same bits."""
+    span of covered rows (it has ``TALL`` rows or more), walked from the column before. A
+    sample's depth is the same sum in the same order, ``(z0 + dzdy dy) + dzdx dx``, so both
+    give the same bits."""
     c0, c1, r0, r1 = box
     z0, dzdx, dzdy = plane
-    e0_col, e1_col, e2_col = e
     s0, s1, s2 = b[0] * SUBPIXEL, b[1] * SUBPIXEL, b[2] * SUBPIXEL  # per row
     t0, t1, t2 = a[0] * SUBPIXEL, a[1] * SUBPIXEL, a[2] * SUBPIXEL  # per column
-    inv0 = 1.0 / s0 if s0 != 0 else 0.0
-    inv1 = 1.0 / s1 if s1 != 0 else 0.0
-    inv2 = 1.0 / s2 if s2 != 0 else 0.0
+    n = r1 - r0
+    q0, rem0, m0, qt0, rt0 = _walk_start(e[0], s0, t0)
+    q1, rem1, m1, qt1, rt1 = _walk_start(e[1], s1, t1)
+    q2, rem2, m2, qt2, rt2 = _walk_start(e[2], s2, t2)
     dy = np.float64(d[1])
     for col in range(c0, c1 + 1):
-        e0, e1, e2 = e0_col, e1_col, e2_col
-        e0_col, e1_col, e2_col = e0_col + t0, e1_col + t1, e2_col + t2
-        lo, hi = _row_span(e0, e1, e2, s0, s1, s2, inv0, inv1, inv2, r1 - r0)
+        lo0, hi0 = _walk_bounds(q0, s0, n)
+        lo1, hi1 = _walk_bounds(q1, s1, n)
+        lo2, hi2 = _walk_bounds(q2, s2, n)
+        q0, rem0 = _walk_step(q0, rem0, m0, qt0, rt0)
+        q1, rem1 = _walk_step(q1, rem1, m1, qt1, rt1)
+        q2, rem2 = _walk_step(q2, rem2, m2, qt2, rt2)
+        lo, hi = max(lo0, lo1, lo2), min(hi0, hi1, hi2)
         if count.size > 0:
             for i in range(lo, hi + 1):
                 count[j, r0 + i, col] += 1

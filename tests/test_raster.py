@@ -492,7 +492,7 @@ def test_depth_only_matches_the_full_visibility_buffer():
 )
 def test_wide_triangles_match_exact_reference(points, samples):
     # half-pixel lattice in a 40x40 target: edges often cross rows exactly at samples,
-    # which is where the float estimate of a row's span must be corrected exactly
+    # which is where the walk of a row's span (floor(e / |s|) and its remainder) must be exact
     xy = np.array(points, dtype=np.float64) / 2.0
     count = coverage_count(window_to_clip(xy, 40, 40), np.array([[0, 1, 2]]), 40, 40, samples)
     assert covered_set(count) == reference_coverage(xy, 40, 40, samples)
@@ -533,6 +533,22 @@ def test_rows_into_a_narrow_last_tile_match_exact_reference(width):
         assert covered_set((res.triangle == 0).astype(np.int32)) == expected, k
         alone = rasterize(clip, face, width, 30, 4, bary=False, ids=False)
         assert alone.depth.tobytes() == res.depth.tobytes(), k
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+def test_large_triangles_across_tiles_match_exact_reference(samples):
+    # corners up to ~3000 pixels outside a 70 x 45 target (inside the guard band: drawn
+    # unclipped), on a quarter-pixel lattice: edge values far from zero, spans walked across
+    # several tiles and into the 6-column last tile, edges through samples
+    rng = np.random.default_rng(30 + samples)
+    for k in range(8):
+        xy = rng.integers(-4 * 3000, 4 * 3070, size=(3, 2)) / 4.0
+        xy[rng.integers(3)] = rng.integers(0, 4 * 45, size=2) / 4.0  # one corner on screen
+        expected = reference_coverage(xy, 70, 45, samples)
+        clip, face = window_to_clip(xy, 70, 45), np.array([[0, 1, 2]])
+        res = rasterize(clip, face, 70, 45, samples, bary=False)
+        assert covered_set((res.triangle == 0).astype(np.int32)) == expected, k
+        assert covered_set(coverage_count(clip, face, 70, 45, samples)) == expected, k
 
 
 @pytest.mark.parametrize("first, last", [(0, 63), (64, 70), (128, 133)])
