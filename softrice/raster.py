@@ -30,7 +30,7 @@ rasterizer. It follows what GPUs do, so a learner can read each step:
    triangle, as on a GPU). Within a tile a triangle is drawn row by row, each row's span of
    covered samples walked exactly from the row above (each edge's bound ``floor(E / |a|)``
    and its remainder, as a DDA walks a line) and depth-tested in groups of ``LANES``
-   columns; a box narrower than ``NARROW`` columns as one such group per row whose lanes
+   columns; a box of at most ``NARROW`` columns as one such group per row whose lanes
    test the edge functions themselves; column by column when it is much taller than wide
    (a sliver seen edge-on).
 6. **Resolve** (the visibility buffer): per sample the id of the nearest triangle; per pixel
@@ -76,7 +76,7 @@ BLOCK = 4096  # the fewest vertices or triangles a thread claims at a time (para
 PARALLEL_ITEMS = 8 * BLOCK
 RESOLVE_ROWS = 4  # the fewest rows of the resolve a thread claims at a time
 LANES = 16  # columns of a wide row drawn at a time (_draw_lanes)
-NARROW = 16  # boxes narrower than this many columns: each row one group of lanes
+NARROW = 16  # boxes of at most this many columns: each row one group of lanes
 TALL = 6  # boxes with this many rows or more, over twice their columns, drawn in columns
 MAX_DIMENSION = 32768
 # Window coordinates stay within +-WINDOW_LIMIT pixels after guard-band clipping, so that
@@ -205,29 +205,31 @@ def _validate_geometry(clip: object, faces: object) -> tuple[np.ndarray, np.ndar
             f"and dtype {c.dtype}"
         )
     c = np.ascontiguousarray(c, dtype=np.float64)
-    f = np.asarray(faces)
+    f = np.ascontiguousarray(faces)
+    kernel = f.dtype in (np.int32, np.int64) and f.ndim == 2 and f.shape[1] == 3
+    if kernel:  # one pass over both (converting int64 faces): the usual case
+        f32 = f if f.dtype == np.int32 else np.empty(f.shape, np.int32)
+        finite, lo, hi = _geometry_range(c.reshape(-1), f.reshape(-1), f32.reshape(-1))
+    else:
+        finite = bool(np.all(np.isfinite(c)))
+    if not finite:  # checked first, as its message names the row
+        bad = int(np.flatnonzero(~np.all(np.isfinite(c), axis=1))[0])
+        raise ValueError(f"clip must be finite: row {bad} is {c[bad].tolist()} (NaN or Inf)")
     if f.dtype.kind not in "iu" or f.ndim != 2 or f.shape[1] != 3:
         raise ValueError(
             f"faces must be an (M, 3) array of integer vertex indices, got shape {f.shape} "
             f"and dtype {f.dtype}"
         )
-    if len(c) >= 2**31 - 1 or len(f) >= 2**31 // 8:
-        raise ValueError("clip and faces must have fewer than 2**31 rows and 2**28 faces")
-    f = np.ascontiguousarray(f)
-    if f.dtype in (np.int32, np.int64):  # one pass over both, converting int64 faces
-        f32 = f if f.dtype == np.int32 else np.empty(f.shape, np.int32)
-        finite, lo, hi = _geometry_range(c.reshape(-1), f.reshape(-1), f32.reshape(-1))
-    else:
-        finite, f32 = bool(np.all(np.isfinite(c))), None
+    if not kernel:
+        f32 = None
         lo, hi = (int(f.min()), int(f.max())) if f.size else (0, 0)
-    if not finite:
-        bad = int(np.flatnonzero(~np.all(np.isfinite(c), axis=1))[0])
-        raise ValueError(f"clip must be finite: row {bad} is {c[bad].tolist()} (NaN or Inf)")
     if f.size and (lo < 0 or hi >= len(c)):
         raise ValueError(
             f"faces must index the {len(c)} rows of clip (0..{len(c) - 1}), "
             f"got indices from {lo} to {hi}"
         )
+    if len(c) >= 2**31 - 1 or len(f) >= 2**31 // 8:
+        raise ValueError("clip and faces must have fewer than 2**31 rows and 2**28 faces")
     return c, f32 if f32 is not None else f.astype(np.int32)
 
 
@@ -648,7 +650,7 @@ def _raster_tile(
         r1 = min(bbox[s, 3], ty1)
         box = (c0, c1, r0, r1)
         # columns for a triangle over twice as tall as wide (and at least TALL rows), rows
-        # otherwise: a column's span costs about two narrow rows' column scans
+        # otherwise: a sliver seen edge-on then costs a few columns, not many short rows
         tall = r1 - r0 >= TALL and r1 - r0 > 2 * (c1 - c0)
         for j in range(n_samples):
             sx0 = c0 * SUBPIXEL + HALF_PIXEL + ox[j]  # sample x in column c0
@@ -704,7 +706,7 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
 
     ``e`` are the edge values at the sample of (c0, r0), stepping by ``a_k SUBPIXEL`` per
     column and ``b_k SUBPIXEL`` per row; ``d`` is that sample's offset (dx, dy) from corner
-    0 and ``plane = (z0, dzdx, dzdy)`` the depth plane. A box narrower than ``NARROW``
+    0 and ``plane = (z0, dzdx, dzdy)`` the depth plane. A box of at most ``NARROW``
     columns is drawn by :func:`_narrow_lanes`. In a wider one each row's span of covered
     columns is walked exactly from the row above (an edge's bound ``floor(e / |s|)`` and
     its remainder, as a DDA walks a line), so that the inner loop (:func:`_draw_lanes`) only
@@ -720,6 +722,7 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
         _narrow_lanes(s, j, e, (s0, s1, s2), (t0, t1, t2), d, plane, box, window, depth,
                       sub_id)  # fmt: skip
         return
+    no_ids = sub_id.reshape(-1)  # (depth alone) an empty row of ids of the same type
     q0, rem0, m0, qt0, rt0 = _walk_start(e[0], s0, t0)
     q1, rem1, m1, qt1, rt1 = _walk_start(e[1], s1, t1)
     q2, rem2, m2, qt2, rt2 = _walk_start(e[2], s2, t2)
@@ -741,19 +744,19 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
         # sample y minus y0 in this row; sample x minus x0 is x_c0 + col SUBPIXEL (exact in
         # float64: below 2**53)
         z_row = z0 + dzdy * np.float64(d[1] + (row - r0) * SUBPIXEL)
-        if sub_id.size == 0:  # depth alone (sub_id[0, 0] is empty too)
-            _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth[j, row], sub_id[0, 0])
+        if sub_id.size == 0:  # depth alone
+            _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth[j, row], no_ids)
         else:
             _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth[j, row], sub_id[j, row])
 
 
 @njit(cache=True, inline="always")
 def _narrow_lanes(s, j, e, step, row_step, d, plane, box, window, depth, sub_id):
-    """Draw a box of fewer than ``NARROW`` columns: each row is one group of 8 or ``NARROW``
-    lanes holding the box (kept inside ``window``, the tile's columns, as in
-    :func:`_draw_lanes`), each lane testing the edge functions at its own sample. Lanes
-    outside the triangle are masked; the group's size varies little (a varying loop count
-    costs a mispredicted branch per row)."""
+    """Draw a box of at most ``NARROW`` columns: each row is one group of 8 or ``NARROW``
+    lanes (fewer in a narrower tile) holding the box, kept inside ``window`` (the tile's
+    columns, as in :func:`_draw_lanes`), each lane testing the edge functions at its own
+    sample. Lanes outside the triangle are masked; the group's size varies little (a
+    varying loop count costs a mispredicted branch per row)."""
     c0, c1, r0, r1 = box
     z0, dzdx, dzdy = plane
     s0, s1, s2 = step
@@ -797,8 +800,9 @@ def _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth_row, id_row):
     the loop's trip count does not vary with the span (a varying one costs a mispredicted
     branch per row). ``x_c0 + col SUBPIXEL`` is column col's sample x minus x0."""
     first, last = window
-    # a count known at run time only (LANES, or the width of a narrower tile): LLVM then
-    # vectorizes the loop instead of unrolling it into scalar code
+    # a count known at run time only (a wide box's tile has more than LANES columns, the
+    # min() guards a change of the constants): LLVM then vectorizes the loop instead of
+    # unrolling it into scalar code
     lanes = min(LANES, last + 1 - first)
     limit = last + 1 - lanes
     x_row = np.float64(x_c0)

@@ -406,6 +406,7 @@ def test_identical_output_for_one_and_two_threads():
     ("clip", "faces", "match"),
     [
         (np.full((3, 4), np.nan), [[0, 1, 2]], "clip must be finite"),
+        (np.full((3, 4), np.nan), [[0.0, 1.0, 2.0]], "clip must be finite"),  # named first
         (np.array([[0, 0, 0, 1], [1, 0, 0, 1], [0, np.inf, 0, 1]]), [[0, 1, 2]], "finite"),
         (np.zeros((3, 3)), [[0, 1, 2]], r"clip must be an \(N, 4\)"),
         (np.zeros((3, 4)), [[0, 1, 3]], "faces must index"),
@@ -519,12 +520,12 @@ def test_drawn_ids_match_exact_reference(samples):
 
 @pytest.mark.parametrize("width", [70, 71, 72, 75])
 def test_rows_into_a_narrow_last_tile_match_exact_reference(width):
-    # a wide triangle's rows are drawn in groups of LANES columns kept inside the tile: at
-    # x = 64 groups are shifted left, and the last tile is width - 64 columns wide (6, 7 and
-    # fewer than LANES = 8 columns; 8; 11); coverage of ids and depth-only drawing checked
+    # rows are drawn in groups of lanes kept inside the tile: wide boxes' groups end shifted
+    # left at x = 64, narrow boxes' groups are cut to the last tile, width - 64 columns wide
+    # (6, 7, 8, 11); coverage of ids and depth-only drawing checked
     rng = np.random.default_rng(width)
     for k in range(12):
-        x = rng.integers(2 * 50, 2 * width + 6, size=3)
+        x = rng.integers(2 * 20, 2 * width + 6, size=3)
         y = rng.integers(-4, 2 * 30, size=3)
         xy = np.stack([x, y], 1) / 2.0
         expected = reference_coverage(xy, width, 30, 4)
@@ -598,6 +599,50 @@ def test_narrow_groups_hold_the_box_inside_their_tile(first, last):
                     assert ((ids == 3) == (depth == 0.25)).all()
 
 
+class _Recorded(np.ndarray):
+    """An array that records the column slices taken of it (the lanes' groups)."""
+
+    taken: list[tuple[int, int]] = []
+
+    def __getitem__(self, key):
+        last = key[-1] if isinstance(key, tuple) else key
+        if isinstance(last, slice):
+            _Recorded.taken.append((last.start, last.stop))
+        return np.ndarray.__getitem__(self, key)
+
+
+def test_every_group_of_lanes_stays_inside_its_tile():
+    # the Python bodies of _draw_lanes and _narrow_lanes (same code as the kernels) on arrays
+    # that record every slice: each group of lanes, with ids or depth alone, must lie in the
+    # tile's columns first..last (tiles 1-20, 33 and 64 columns wide), a narrow box's group
+    # must hold the box's columns c0..c1, and the span (every lane inside here) is drawn
+    draw, narrow = raster._draw_lanes.py_func, raster._narrow_lanes.py_func
+    for first in (0, 64):
+        for width in [*range(1, 21), 33, 64]:
+            last = first + width - 1
+            for with_ids in (True, False):
+                for lo in range(first, last + 1):
+                    for hi in range(lo, min(last, lo + 40) + 1):
+                        row = np.ones(200, np.float32).view(_Recorded)
+                        ids = np.full(200 if with_ids else 0, -7, np.int32).view(_Recorded)
+                        _Recorded.taken = []
+                        draw(3, lo, hi, (first, last), 0.25, 0.0, 0, row, ids)
+                        assert all(first <= a and b <= last + 1 for a, b in _Recorded.taken)
+                        drawn = np.asarray(row) == 0.25
+                        assert drawn[lo : hi + 1].all() and drawn.sum() == hi + 1 - lo
+                for c0 in range(first, last + 1):
+                    for c1 in range(c0, min(last, c0 + raster.NARROW - 1) + 1):
+                        depth = np.ones((1, 1, 200), np.float32).view(_Recorded)
+                        ids = np.full((1, 1, 200) if with_ids else (0, 0, 0), -7, np.int32)
+                        _Recorded.taken = []
+                        box, window, ids = (c0, c1, 0, 0), (first, last), ids.view(_Recorded)
+                        narrow(3, 0, (0, 0, 0), (0, 0, 0), (0, 0, 0), (0, 0), (0.25, 0.0, 0.0),
+                               box, window, depth, ids)  # fmt: skip
+                        assert _Recorded.taken
+                        for a, b in _Recorded.taken:
+                            assert first <= a <= c0 and c1 + 1 <= b <= last + 1, (c0, c1, a, b)
+
+
 @pytest.mark.parametrize("samples", [1, 4])
 def test_tall_slivers_match_exact_reference(samples):
     # triangles much taller than wide are drawn column by column: slivers 0-4 pixels wide and
@@ -618,16 +663,26 @@ def test_tall_slivers_match_exact_reference(samples):
 
 
 @pytest.mark.parametrize(
-    "xy", [[[3.25, 2.5], [9.75, 40.125], [5.5, 43.0]], [[1.5, 3.25], [40.0, 9.5], [30.75, 30.5]]]
+    ("xy", "width", "height"),
+    [
+        ([[3.25, 2.5], [9.75, 40.125], [5.5, 43.0]], 47, 45),  # tall: in columns
+        ([[1.5, 3.25], [40.0, 9.5], [30.75, 30.5]], 47, 45),  # wide: walked rows
+        ([[3.25, 2.5], [14.75, 6.125], [6.5, 11.0]], 47, 45),  # narrow: one group per row
+        ([[122.25, 2.5], [127.75, 7.125], [123.5, 9.0]], 133, 20),  # group shifted left of c0
+        ([[100.25, 2.5], [132.75, 9.125], [110.5, 15.0]], 133, 20),  # last group shifted
+    ],
 )
-def test_depth_bits_are_the_plane_sum_for_tall_and_wide_triangles(xy):
-    # the depth of every drawn sample, tall triangle (drawn in columns) or wide (in rows), is
-    # the plane through the snapped corners (ordered clockwise on screen) at the sample,
+def test_depth_bits_are_the_plane_sum_in_every_drawing_path(xy, width, height):
+    # the depth of every drawn sample, whichever loop draws it, is the plane through the
+    # snapped corners (ordered clockwise on screen) at the sample,
     # float32(max((z0 + dzdy dy) + dzdx dx, 0)) with dx, dy the sample's offset from corner 0:
     # evaluated here in NumPy float64 from the vertices on the 1/256 lattice, bit for bit
     xy = np.array(xy)
     z_ndc = np.array([-0.75, 0.3, 0.9])
-    res = rasterize(window_to_clip(xy, 47, 45, z=z_ndc), np.array([[0, 1, 2]]), 47, 45)
+    clip = window_to_clip(xy, width, height, z=z_ndc)
+    res = rasterize(clip, np.array([[0, 1, 2]]), width, height)
+    alone = rasterize(clip, np.array([[0, 1, 2]]), width, height, bary=False, ids=False)
+    assert alone.depth.tobytes() == res.depth.tobytes()
     (x0, y0), (x1, y1), (x2, y2) = (xy * 256).astype(np.int64)
     z0, z1, z2 = (z_ndc + 1.0) * 0.5
     area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
@@ -637,7 +692,7 @@ def test_depth_bits_are_the_plane_sum_for_tall_and_wide_triangles(xy):
     dzdx = f1 * (y2 - y0) + f2 * (y0 - y1)
     dzdy = f1 * (x0 - x2) + f2 * (x1 - x0)
     rows, cols = np.nonzero(res.triangle == 0)
-    assert len(rows) > 80
+    assert len(rows) >= 16
     dx = (cols * 256 + 128 - x0).astype(np.float64)
     dy = (rows * 256 + 128 - y0).astype(np.float64)
     expected = np.maximum((z0 + dzdy * dy) + dzdx * dx, 0.0).astype(np.float32)
