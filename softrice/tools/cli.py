@@ -402,9 +402,9 @@ def _silent(message: str) -> None:
 
 
 #: Seconds the first ``softrice render`` takes on an empty Numba cache, compiling on two
-#: processes (the "cold" row of ``python benchmarks/startup.py``: 9.4-10.2 s in five runs on
-#: the 2-core Xeon VM; benchmarks/RESULTS.md, "Issue 15, fourth pass").
-FIRST_COMPILE_S = 10
+#: processes (the "cold" row of ``python benchmarks/startup.py``: 11.7-11.9 s in two runs on
+#: the 2-core Xeon VM; benchmarks/RESULTS.md, "Issue 15, fifth pass").
+FIRST_COMPILE_S = 12
 
 
 class CompileNotice(event.Listener):
