@@ -68,7 +68,8 @@ from softrice.parallel import borrow, claim, guided
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS  # fixed-point units per pixel
 HALF_PIXEL = SUBPIXEL // 2
-TILE = 64  # tile edge in pixels
+TILE_BITS = 6
+TILE = 1 << TILE_BITS  # tile edge in pixels
 LINE = 64  # bytes in a cache line
 BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same lists)
 BLOCK = 4096  # the fewest vertices or triangles a thread claims at a time (parallel.guided)
@@ -481,10 +482,10 @@ def _setup(queue, faces, clip_v, status, fx, fy, fz, cull, max_offset, width, he
                 bbox[s, 0] = -1
                 continue
             # pixel j's samples lie at x = 256 j + 128 + offset, |offset| <= max_offset
-            c0 = (min(x0, x1, x2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) // SUBPIXEL
-            c1 = (max(x0, x1, x2) - HALF_PIXEL + max_offset) // SUBPIXEL
-            r0 = (min(y0, y1, y2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) // SUBPIXEL
-            r1 = (max(y0, y1, y2) - HALF_PIXEL + max_offset) // SUBPIXEL
+            c0 = (min(x0, x1, x2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) >> SUBPIXEL_BITS
+            c1 = (max(x0, x1, x2) - HALF_PIXEL + max_offset) >> SUBPIXEL_BITS
+            r0 = (min(y0, y1, y2) - HALF_PIXEL - max_offset + SUBPIXEL - 1) >> SUBPIXEL_BITS
+            r1 = (max(y0, y1, y2) - HALF_PIXEL + max_offset) >> SUBPIXEL_BITS
             c0, r0 = max(c0, 0), max(r0, 0)
             c1, r1 = min(c1, width - 1), min(r1, height - 1)
             if c0 > c1 or r0 > r1:
@@ -516,8 +517,8 @@ def _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count, fill, ite
         for s in range(first, last):
             if bbox[s, 0] < 0:
                 continue
-            tx0, ty0 = bbox[s, 0] // TILE, bbox[s, 1] // TILE
-            tx1, ty1 = bbox[s, 2] // TILE, bbox[s, 3] // TILE
+            tx0, ty0 = bbox[s, 0] >> TILE_BITS, bbox[s, 1] >> TILE_BITS
+            tx1, ty1 = bbox[s, 2] >> TILE_BITS, bbox[s, 3] >> TILE_BITS
             if counting:  # one loop per pass, without a test inside
                 for ty in range(ty0, ty1 + 1):
                     for tx in range(tx0, tx1 + 1):
