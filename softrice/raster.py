@@ -41,6 +41,8 @@ Every parallel stage (projection, classification, setup, binning, tiles, resolve
 kernel that claims blocks of its work (vertices, triangles, tiles, rows) until none is left,
 run on all threads by ``parallel.run``; on entry it borrows its arrays
 (``parallel.borrow``), so that the views its inner loops take update no reference counts.
+The gathers of per-vertex and per-triangle data index with unsigned integers
+(``np.uint64``), which Numba indexes without its test for a negative index.
 
 MSAA uses the standard Direct3D sample positions for 2, 4 and 8 samples (in 1/16 pixel from
 the pixel centre); depth and triangle id are kept per sample.
@@ -310,7 +312,8 @@ def _project_vertices(queue, clip, width, height, gx, gy, fx, fy, fz, fq, code):
         lo, hi = guided(queue, n, BLOCK)
         if lo >= n:
             return
-        for i in range(lo, hi):
+        for k in range(lo, hi):
+            i = np.uint64(k)  # unsigned indices: no wrap-around test per access
             x, y, z, w = clip[i, 0], clip[i, 1], clip[i, 2], clip[i, 3]
             c = _outcode(x, y, z, w, gx, gy)
             code[i] = c
@@ -329,8 +332,10 @@ def _classify(queue, faces, code, status):
         lo, hi = guided(queue, m, BLOCK)
         if lo >= m:
             return
-        for t in range(lo, hi):
-            c0, c1, c2 = code[faces[t, 0]], code[faces[t, 1]], code[faces[t, 2]]
+        for k in range(lo, hi):
+            t = np.uint64(k)  # unsigned indices: no wrap-around test per access
+            i0, i1, i2 = np.uint64(faces[t, 0]), np.uint64(faces[t, 1]), np.uint64(faces[t, 2])
+            c0, c1, c2 = code[i0], code[i1], code[i2]
             if c0 & c1 & c2:
                 status[t] = 0
             elif c0 | c1 | c2:
@@ -471,11 +476,13 @@ def _setup(queue, faces, clip_v, status, fx, fy, fz, cull, max_offset, width, he
         lo, hi = guided(queue, n, BLOCK)
         if lo >= n:
             return
-        for s in range(lo, hi):
-            if s < m and status[s] != 1:  # outside, or replaced by its clipped fan
+        for t in range(lo, hi):
+            s = np.uint64(t)  # unsigned indices: no wrap-around test per access
+            if t < m and status[s] != 1:  # outside, or replaced by its clipped fan
                 bbox[s, 0] = -1
                 continue
-            i0, i1, i2 = _corners(s, faces, clip_v)
+            i0, i1, i2 = _corners(t, faces, clip_v)
+            i0, i1, i2 = np.uint64(i0), np.uint64(i1), np.uint64(i2)
             x0, y0, x1, y1, x2, y2 = fx[i0], fy[i0], fx[i1], fy[i1], fx[i2], fy[i2]
             area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
             if area == 0 or (cull == 1 and area > 0) or (cull == 2 and area < 0):
@@ -515,19 +522,20 @@ def _bin_chunk(t0, t1, bbox, status, clip_first, nsub, tiles_x, count, fill, ite
                 continue
             first, last = m + clip_first[t], m + clip_first[t] + nsub[t]
         for s in range(first, last):
-            if bbox[s, 0] < 0:
+            u = np.uint64(s)  # unsigned indices: no wrap-around test per access
+            if bbox[u, 0] < 0:
                 continue
-            tx0, ty0 = bbox[s, 0] >> TILE_BITS, bbox[s, 1] >> TILE_BITS
-            tx1, ty1 = bbox[s, 2] >> TILE_BITS, bbox[s, 3] >> TILE_BITS
+            tx0, ty0 = bbox[u, 0] >> TILE_BITS, bbox[u, 1] >> TILE_BITS
+            tx1, ty1 = bbox[u, 2] >> TILE_BITS, bbox[u, 3] >> TILE_BITS
             if counting:  # one loop per pass, without a test inside
                 for ty in range(ty0, ty1 + 1):
                     for tx in range(tx0, tx1 + 1):
-                        count[ty * tiles_x + tx] += 1
+                        count[np.uint64(ty * tiles_x + tx)] += 1
                 continue
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
-                    tile = ty * tiles_x + tx
-                    items[fill[tile]] = s
+                    tile = np.uint64(ty * tiles_x + tx)
+                    items[np.uint64(fill[tile])] = s
                     fill[tile] += 1
 
 
@@ -626,12 +634,13 @@ def _raster_tile(
             if sub_id.size > 0:
                 sub_id[j, row, tx0 : tx1 + 1] = -1
     for k in range(start[tile], start[tile + 1]):
-        s = items[k]
+        s = items[np.uint64(k)]
+        u = np.uint64(s)  # unsigned indices: no wrap-around test per access
         # the corners, clockwise on screen (see _setup): inside means E >= 0
-        x0, y0 = np.int64(tri_xy[s, 0]), np.int64(tri_xy[s, 1])
-        x1, y1 = np.int64(tri_xy[s, 2]), np.int64(tri_xy[s, 3])
-        x2, y2 = np.int64(tri_xy[s, 4]), np.int64(tri_xy[s, 5])
-        z0, z1, z2 = tri_z[s, 0], tri_z[s, 1], tri_z[s, 2]
+        x0, y0 = np.int64(tri_xy[u, 0]), np.int64(tri_xy[u, 1])
+        x1, y1 = np.int64(tri_xy[u, 2]), np.int64(tri_xy[u, 3])
+        x2, y2 = np.int64(tri_xy[u, 4]), np.int64(tri_xy[u, 5])
+        z0, z1, z2 = tri_z[u, 0], tri_z[u, 1], tri_z[u, 2]
         area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
         # Edge k is opposite vertex k: E_k(p) = a_k (p_x - x) + b_k (p_y - y).
         a0, b0 = y1 - y2, x2 - x1
@@ -645,10 +654,10 @@ def _raster_tile(
         f1 = (z1 - z0) / area
         f2 = (z2 - z0) / area
         plane = (z0, f1 * a1 + f2 * a2, f1 * b1 + f2 * b2)
-        c0 = max(bbox[s, 0], tx0)
-        c1 = min(bbox[s, 2], tx1)
-        r0 = max(bbox[s, 1], ty0)
-        r1 = min(bbox[s, 3], ty1)
+        c0 = max(bbox[u, 0], tx0)
+        c1 = min(bbox[u, 2], tx1)
+        r0 = max(bbox[u, 1], ty0)
+        r1 = min(bbox[u, 3], ty1)
         box = (c0, c1, r0, r1)
         # columns for a triangle over twice as tall as wide (and at least TALL rows), rows
         # otherwise: a sliver seen edge-on then costs a few columns, not many short rows
@@ -917,15 +926,18 @@ def _bary_run(s, row, col0, col1, faces, clip_v, fx, fy, fq, vb, ox0, oy0, out):
     """
     m = faces.shape[0]
     i0, i1, i2 = _corners(s, faces, clip_v)
+    # the corners' positions and 1/w (unsigned indices: no wrap-around test per access)
+    u0, u1, u2 = np.uint64(i0), np.uint64(i1), np.uint64(i2)
+    x0, y0, x1, y1, x2, y2 = fx[u0], fy[u0], fx[u1], fy[u1], fx[u2], fy[u2]
     px = col0 * SUBPIXEL + HALF_PIXEL + ox0
     py = row * SUBPIXEL + HALF_PIXEL + oy0
-    l0 = (fx[i2] - fx[i1]) * (py - fy[i1]) - (fy[i2] - fy[i1]) * (px - fx[i1])
-    l1 = (fx[i0] - fx[i2]) * (py - fy[i2]) - (fy[i0] - fy[i2]) * (px - fx[i2])
-    l2 = (fx[i1] - fx[i0]) * (py - fy[i0]) - (fy[i1] - fy[i0]) * (px - fx[i0])
-    d0 = -(fy[i2] - fy[i1]) * SUBPIXEL
-    d1 = -(fy[i0] - fy[i2]) * SUBPIXEL
-    d2 = -(fy[i1] - fy[i0]) * SUBPIXEL
-    q0, q1, q2 = fq[i0], fq[i1], fq[i2]
+    l0 = (x2 - x1) * (py - y1) - (y2 - y1) * (px - x1)
+    l1 = (x0 - x2) * (py - y2) - (y0 - y2) * (px - x2)
+    l2 = (x1 - x0) * (py - y0) - (y1 - y0) * (px - x0)
+    d0 = -(y2 - y1) * SUBPIXEL
+    d1 = -(y0 - y2) * SUBPIXEL
+    d2 = -(y1 - y0) * SUBPIXEL
+    q0, q1, q2 = fq[u0], fq[u1], fq[u2]
     # spans indexed from 0, so that Numba vectorizes the loops
     run = out[col0:col1]
     if s < m:  # an input triangle: its corners are the unit vectors
