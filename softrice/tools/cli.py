@@ -402,7 +402,7 @@ def _silent(message: str) -> None:
 
 
 #: Seconds the first ``softrice render`` takes on an empty Numba cache, compiling on two
-#: processes (the "cold" row of ``python benchmarks/startup.py``: 11.7-11.9 s in two runs on
+#: processes (the "cold" row of ``python benchmarks/startup.py``: 11.5-11.9 s in three runs on
 #: the 2-core Xeon VM; benchmarks/RESULTS.md, "Issue 15, fifth pass").
 FIRST_COMPILE_S = 12
 
