@@ -49,7 +49,9 @@ the pixel centre); depth and triangle id are kept per sample.
 
 References: Pineda, "A Parallel Algorithm for Polygon Rasterization", SIGGRAPH 1988 (edge
 functions); the Direct3D 11 rasterization rules (top-left rule, fixed-point snapping);
-Sutherland and Hodgman 1974 (clipping); Blinn and Newell 1978 (homogeneous clipping).
+Sutherland and Hodgman 1974 (clipping); Blinn and Newell 1978 (homogeneous clipping);
+Bresenham, "Algorithm for computer control of a digital plotter", IBM Systems Journal 1965
+(the integer walk with a remainder that steps each edge's bound from row to row).
 Lesson 01 (``lessons/01_triangles.py``) shows each step; lesson 02 turns the visibility
 buffer into a G-buffer.
 """
