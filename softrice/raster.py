@@ -695,11 +695,12 @@ def _walk_start(e, s, t):
 
 
 @njit(cache=True, inline="always")
-def _walk_step(q, r, m, qt, rt):
+def _walk_step(walk):
     """The walk one row down: ``q += floor(t / m)`` plus the carry of the remainders."""
+    q, r, m, qt, rt = walk
     r += rt
     carry = r >= m
-    return q + qt + carry, r - m if carry else r
+    return q + qt + carry, r - m if carry else r, m, qt, rt
 
 
 @njit(cache=True, inline="always")
@@ -710,6 +711,28 @@ def _walk_bounds(q, s, n):
     lo = -q if s > 0 else 0
     hi = q if s < 0 else (n if (s > 0 or q >= 0) else -1)
     return lo, hi
+
+
+@njit(cache=True, inline="always")
+def _walk_edges(e, s, t):
+    """The walks of a triangle's three edges (:func:`_walk_start` of each)."""
+    return (
+        _walk_start(e[0], s[0], t[0]),
+        _walk_start(e[1], s[1], t[1]),
+        _walk_start(e[2], s[2], t[2]),
+    )
+
+
+@njit(cache=True, inline="always")
+def _walk_span(walks, s, n):
+    """The offsets ``[lo, hi]`` (within ``0..n``) where all three edges are >= 0 in this
+    row (an empty span when lo > hi), and the three walks one row on."""
+    w0, w1, w2 = walks
+    lo0, hi0 = _walk_bounds(w0[0], s[0], n)
+    lo1, hi1 = _walk_bounds(w1[0], s[1], n)
+    lo2, hi2 = _walk_bounds(w2[0], s[2], n)
+    steps = (_walk_step(w0), _walk_step(w1), _walk_step(w2))
+    return max(lo0, lo1, lo2), min(hi0, hi1, hi2), steps
 
 
 @njit(cache=True, inline="always")
@@ -735,18 +758,10 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
                       sub_id)  # fmt: skip
         return
     no_ids = sub_id.reshape(-1)  # (depth alone) an empty row of ids of the same type
-    q0, rem0, m0, qt0, rt0 = _walk_start(e[0], s0, t0)
-    q1, rem1, m1, qt1, rt1 = _walk_start(e[1], s1, t1)
-    q2, rem2, m2, qt2, rt2 = _walk_start(e[2], s2, t2)
+    walks = _walk_edges(e, (s0, s1, s2), (t0, t1, t2))
     for row in range(r0, r1 + 1):
-        lo0, hi0 = _walk_bounds(q0, s0, n)
-        lo1, hi1 = _walk_bounds(q1, s1, n)
-        lo2, hi2 = _walk_bounds(q2, s2, n)
-        q0, rem0 = _walk_step(q0, rem0, m0, qt0, rt0)
-        q1, rem1 = _walk_step(q1, rem1, m1, qt1, rt1)
-        q2, rem2 = _walk_step(q2, rem2, m2, qt2, rt2)
-        lo = c0 + max(lo0, lo1, lo2)
-        hi = c0 + min(hi0, hi1, hi2)
+        lo, hi, walks = _walk_span(walks, (s0, s1, s2), n)
+        lo, hi = c0 + lo, c0 + hi
         if lo > hi:
             continue
         if count.size > 0:
@@ -849,18 +864,10 @@ def _raster_columns(s, j, e, a, b, d, plane, box, depth, sub_id, count):
     s0, s1, s2 = b[0] * SUBPIXEL, b[1] * SUBPIXEL, b[2] * SUBPIXEL  # per row
     t0, t1, t2 = a[0] * SUBPIXEL, a[1] * SUBPIXEL, a[2] * SUBPIXEL  # per column
     n = r1 - r0
-    q0, rem0, m0, qt0, rt0 = _walk_start(e[0], s0, t0)
-    q1, rem1, m1, qt1, rt1 = _walk_start(e[1], s1, t1)
-    q2, rem2, m2, qt2, rt2 = _walk_start(e[2], s2, t2)
+    walks = _walk_edges(e, (s0, s1, s2), (t0, t1, t2))
     dy = np.float64(d[1])
     for col in range(c0, c1 + 1):
-        lo0, hi0 = _walk_bounds(q0, s0, n)
-        lo1, hi1 = _walk_bounds(q1, s1, n)
-        lo2, hi2 = _walk_bounds(q2, s2, n)
-        q0, rem0 = _walk_step(q0, rem0, m0, qt0, rt0)
-        q1, rem1 = _walk_step(q1, rem1, m1, qt1, rt1)
-        q2, rem2 = _walk_step(q2, rem2, m2, qt2, rt2)
-        lo, hi = max(lo0, lo1, lo2), min(hi0, hi1, hi2)
+        lo, hi, walks = _walk_span(walks, (s0, s1, s2), n)
         if count.size > 0:
             for i in range(lo, hi + 1):
                 count[j, r0 + i, col] += 1
