@@ -778,6 +778,14 @@ def _raster_rows(s, j, e, a, b, d, plane, box, window, depth, sub_id, count):
 
 
 @njit(cache=True, inline="always")
+def _lane_depth(z_row, dzdx, x, inside):
+    """A lane's sample depth ``float32(max(z_row + dzdx x, 0))``, or +inf for a lane
+    outside the triangle or the span (so that the depth test keeps the pixel as it is)."""
+    z = np.float32(max(z_row + dzdx * x, 0.0))
+    return z if inside else np.float32(np.inf)
+
+
+@njit(cache=True, inline="always")
 def _narrow_lanes(s, j, e, step, row_step, d, plane, box, window, depth, sub_id):
     """Draw a box of at most ``NARROW`` columns: each row is one group of 8 or ``NARROW``
     lanes (fewer in a narrower tile) holding the box, kept inside ``window`` (the tile's
@@ -804,15 +812,13 @@ def _narrow_lanes(s, j, e, step, row_step, d, plane, box, window, depth, sub_id)
         if sub_id.size == 0:
             for i in range(lanes):
                 inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
-                z = np.float32(max(z_row + dzdx * (x_base + 256.0 * i), 0.0))
-                z = z if inside else np.float32(np.inf)
+                z = _lane_depth(z_row, dzdx, x_base + 256.0 * i, inside)
                 depth_lanes[i] = min(z, depth_lanes[i])
             continue
         id_lanes = sub_id[j, row, base : base + lanes]
         for i in range(lanes):
             inside = ((e0 + s0 * i) | (e1 + s1 * i) | (e2 + s2 * i)) >= 0
-            z = np.float32(max(z_row + dzdx * (x_base + 256.0 * i), 0.0))
-            z = z if inside else np.float32(np.inf)
+            z = _lane_depth(z_row, dzdx, x_base + 256.0 * i, inside)
             nearer = z < depth_lanes[i]
             id_lanes[i] = s if nearer else id_lanes[i]
             depth_lanes[i] = z if nearer else depth_lanes[i]
@@ -839,15 +845,15 @@ def _draw_lanes(s, lo, hi, window, z_row, dzdx, x_c0, depth_row, id_row):
         if id_row.size == 0:
             for i in range(lanes):
                 col = base + i
-                z = np.float32(max(z_row + dzdx * (x_row + np.float64(col * SUBPIXEL)), 0.0))
-                z = z if (col >= start) & (col <= hi) else np.float32(np.inf)
+                x = x_row + np.float64(col * SUBPIXEL)
+                z = _lane_depth(z_row, dzdx, x, (col >= start) & (col <= hi))
                 depth_lanes[i] = min(z, depth_lanes[i])
             continue
         id_lanes = id_row[base : base + lanes]
         for i in range(lanes):
             col = base + i
-            z = np.float32(max(z_row + dzdx * (x_row + np.float64(col * SUBPIXEL)), 0.0))
-            z = z if (col >= start) & (col <= hi) else np.float32(np.inf)
+            x = x_row + np.float64(col * SUBPIXEL)
+            z = _lane_depth(z_row, dzdx, x, (col >= start) & (col <= hi))
             nearer = z < depth_lanes[i]
             id_lanes[i] = s if nearer else id_lanes[i]
             depth_lanes[i] = z if nearer else depth_lanes[i]
