@@ -89,6 +89,14 @@ def new_queue(workers: int = 1) -> np.ndarray:
     return np.array([0, workers], np.int64)
 
 
+def _fetch_add(context, builder, array_type, array, index, amount, ordering):
+    """LLVM's atomic ``array[index] += amount``, returning the value before (the shared
+    code of :func:`claim`, :func:`claim_many` and :func:`arrive`)."""
+    view = context.make_array(array_type)(context, builder, array)
+    counter = cgutils.get_item_pointer(context, builder, array_type, view, [index])
+    return builder.atomic_rmw("add", counter, amount, ordering)
+
+
 @intrinsic
 def claim(typingctx, queue):
     """The next unclaimed block of ``queue``, taken atomically: each index goes to one caller.
@@ -120,14 +128,10 @@ def claim(typingctx, queue):
         return None
 
     def codegen(context, builder, signature, args):
-        array = context.make_array(signature.args[0])(context, builder, args[0])
-        counter = cgutils.get_item_pointer(
-            context, builder, signature.args[0], array, [context.get_constant(types.intp, 0)]
-        )
-        one = context.get_constant(types.int64, 1)
+        first, one = context.get_constant(types.intp, 0), context.get_constant(types.int64, 1)
         # "monotonic": the counter is all the threads share while they run; run() returns
         # after every thread that claimed a block has finished it
-        return builder.atomic_rmw("add", counter, one, "monotonic")
+        return _fetch_add(context, builder, signature.args[0], args[0], first, one, "monotonic")
 
     return types.int64(queue), codegen
 
@@ -155,14 +159,43 @@ def claim_many(typingctx, queue, n):
         return None
 
     def codegen(context, builder, signature, args):
-        array = context.make_array(signature.args[0])(context, builder, args[0])
-        counter = cgutils.get_item_pointer(
-            context, builder, signature.args[0], array, [context.get_constant(types.intp, 0)]
-        )
+        first = context.get_constant(types.intp, 0)
         amount = context.cast(builder, args[1], signature.args[1], types.int64)
-        return builder.atomic_rmw("add", counter, amount, "monotonic")
+        return _fetch_add(context, builder, signature.args[0], args[0], first, amount, "monotonic")
 
     return types.int64(queue, n), codegen
+
+
+@intrinsic
+def arrive(typingctx, counts, i):
+    """Count one arrival at ``counts[i]`` atomically: how many arrived there before this one.
+
+    Callable from Numba-compiled code only: ``counts[i] += 1`` done atomically, returning the
+    value before, with *acquire-release* order. The thread that sees ``k - 1`` (of ``k``
+    expected arrivals) is the last one, and sees every write the others made before they
+    arrived: it can go on with their results (a barrier no thread waits at).
+
+    Examples
+    --------
+    >>> @numba.njit
+    ... def three_arrive(counts):
+    ...     return arrive(counts, 1), arrive(counts, 1), arrive(counts, 1)
+    >>> counts = np.zeros(2, np.int64)
+    >>> three_arrive(counts), counts.tolist()
+    ((0, 1, 2), [0, 3])
+    """
+    if not (isinstance(counts, types.Array) and counts.dtype == types.int64):
+        return None
+    if not isinstance(i, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        index = context.cast(builder, args[1], signature.args[1], types.intp)
+        one = context.get_constant(types.int64, 1)
+        # acquire-release: the writes before an arrival are seen after a later arrival
+        return _fetch_add(context, builder, signature.args[0], args[0], index, one, "acq_rel")
+
+    return types.int64(counts, i), codegen
 
 
 @numba.njit(inline="always")
@@ -198,7 +231,10 @@ def borrow(typingctx, array):
     Views of a borrowed array count nothing:
     Numba's ``prange`` passes its loop bodies arrays the same way. A kernel borrows its
     array arguments on entry; the caller's arrays keep the memory alive while it runs, so
-    a borrowed array must not outlive the call (returned or stored).
+    a borrowed array must not outlive the call (returned or stored). A function the kernel
+    calls (one not inlined) sees its arguments as arrays of unknown count and updates it
+    per view (a test for null, then the atomic update skipped); borrowed again on its own
+    entry, its views count nothing either.
 
     Parameters
     ----------

@@ -35,12 +35,18 @@ rasterizer. It follows what GPUs do, so a learner can read each step:
    (a sliver seen edge-on).
 6. **Resolve** (the visibility buffer): per sample the id of the nearest triangle; per pixel
    the perspective-correct barycentrics ``b_k = (l_k / w_k) / sum_j (l_j / w_j)`` of the
-   original triangle, where ``l_k`` are the screen-space barycentrics.
+   original triangle, where ``l_k`` are the screen-space barycentrics. A row of tiles is
+   resolved as soon as its last tile is drawn, by the thread that drew it (each row counts
+   its drawn tiles, ``parallel.arrive``): no thread waits, and the resolve needs no
+   parallel call of its own, whose second thread another program on the other core can
+   keep from waking.
 
-Every parallel stage (projection, classification, setup, binning, tiles, resolve) is a serial
-kernel that claims blocks of its work (vertices, triangles, tiles, rows) until none is left,
-run on all threads by ``parallel.run``; on entry it borrows its arrays
-(``parallel.borrow``), so that the views its inner loops take update no reference counts.
+Every parallel stage (projection, classification, setup, binning, tiles with the resolve) is
+a serial kernel that claims blocks of its work (vertices, triangles, tiles) until none is
+left, run on all threads by ``parallel.run``; on entry it, and every function it calls that
+is not inlined, borrows its arrays (``parallel.borrow``), so that the views their inner
+loops take update no reference counts (the resolve without borrowing again was 1.2x slower:
+``benchmarks/RESULTS.md``, "Issue 15, sixth pass").
 The gathers of per-vertex and per-triangle data index with unsigned integers
 (``np.uint64``), which Numba indexes without its test for a negative index.
 
@@ -67,7 +73,7 @@ import numpy as np
 from numba import njit
 
 from softrice import parallel, validation
-from softrice.parallel import borrow, claim, guided
+from softrice.parallel import arrive, borrow, claim, guided
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS  # fixed-point units per pixel
@@ -79,7 +85,6 @@ BIN_CHUNKS = 16  # triangle chunks binned in parallel (any number gives the same
 BLOCK = 4096  # the fewest vertices or triangles a thread claims at a time (parallel.guided)
 # Fewer vertices or triangles than this are set up on the calling thread alone (see _run)
 PARALLEL_ITEMS = 8 * BLOCK
-RESOLVE_ROWS = 4  # the fewest rows of the resolve a thread claims at a time
 LANES = 16  # columns of a wide row drawn at a time (_draw_lanes)
 NARROW = 16  # boxes of at most this many columns: each row one group of lanes
 TALL = 6  # boxes with this many rows or more, over twice their columns, drawn in columns
@@ -125,7 +130,9 @@ class RasterResult:
     samples : int
         MSAA samples per pixel.
     timings : dict of str to float
-        Seconds of the stages ``setup``, ``raster`` and ``resolve``.
+        Seconds of the stages ``setup`` and ``raster``; ``raster`` includes the resolve
+        (ids and barycentrics, done row by row of tiles as they are drawn), and
+        ``resolve`` is 0.0, kept for code that reads it.
     stats : dict of str to int
         Triangle counts of the stages.
 
@@ -585,18 +592,23 @@ def _is_top_left(ax, ay, bx, by):
 @njit(cache=True, nogil=True)
 def _raster_tiles(
     queue, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width, height, depth, sub_id,
-    count,
+    count, rows_done, faces, clip_v, clip_orig, fx, fy, fq, vb, triangle, bary,
 ):  # fmt: skip
     """Rasterize every tile's list into `depth`/`sub_id` (or, with count.size > 0, only
     count covering triangles per sample), tiles claimed from ``queue`` by a guided
     schedule (:func:`parallel.guided`: a share of the tiles left, row by row, down to single
     tiles), so that a thread slowed by another program takes fewer of them. Tiles own
     disjoint pixels: no races.
+
+    With ``rows_done.size > 0`` (one counter per row of tiles) the visibility buffer is
+    resolved as well (:func:`_resolve_rows`: ``triangle`` and ``bary``), each row of tiles
+    by the thread that draws its last tile: the counter of drawn tiles
+    (:func:`parallel.arrive`) tells that thread it is the last, and that it sees the other
+    threads' pixels, so no thread waits for another.
     """
     start, items, tri_xy, tri_z = borrow(start), borrow(items), borrow(tri_xy), borrow(tri_z)
-    bbox = borrow(bbox)
-    ox, oy, depth, sub_id = borrow(ox), borrow(oy), borrow(depth), borrow(sub_id)
-    count = borrow(count)
+    bbox, ox, oy, depth = borrow(bbox), borrow(ox), borrow(oy), borrow(depth)
+    sub_id, count, rows_done = borrow(sub_id), borrow(count), borrow(rows_done)
     n_tiles = start.size - 1
     while True:
         # guided: a share of the tiles left, row by row (contiguous tiles on one thread;
@@ -607,6 +619,12 @@ def _raster_tiles(
         for tile in range(first, last):
             _raster_tile(tile, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width,
                          height, depth, sub_id, count)  # fmt: skip
+            if rows_done.size == 0:
+                continue
+            r = tile // tiles_x
+            if arrive(rows_done, r) == tiles_x - 1:  # the row's last tile: resolve the row
+                _resolve_rows(r * TILE, min(r * TILE + TILE, height), sub_id, faces, clip_v,
+                              clip_orig, fx, fy, fq, vb, ox[0], oy[0], triangle, bary)  # fmt: skip
 
 
 @njit(cache=True)
@@ -893,42 +911,39 @@ def _raster_columns(s, j, e, a, b, d, plane, box, depth, sub_id, count):
 # --------------------------------------------------------------------------------------
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def _resolve(queue, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle, bary):
-    """Triangle ids per sample (``triangle.size == 0``: they are ``sub_id`` as they are) and
-    perspective-correct barycentrics at sample 0 (``bary.size == 0``: none); blocks of rows
-    claimed from ``queue`` (guided, at least ``RESOLVE_ROWS``)."""
+@njit(cache=True, error_model="numpy")
+def _resolve_rows(r0, r1, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0, oy0, triangle,
+                  bary):  # fmt: skip
+    """Triangle ids per sample in rows r0..r1-1 (``triangle.size == 0``: they are ``sub_id``
+    as they are) and perspective-correct barycentrics at sample 0 (``bary.size == 0``:
+    none). Called with borrowed arrays, it borrows them again: only then does the compiler
+    know that their views count no references."""
     sub_id, faces, clip_v = borrow(sub_id), borrow(faces), borrow(clip_v)
-    clip_orig = borrow(clip_orig)
-    fx, fy, fq, vb, triangle = borrow(fx), borrow(fy), borrow(fq), borrow(vb), borrow(triangle)
-    bary = borrow(bary)
+    clip_orig, fx, fy, fq = borrow(clip_orig), borrow(fx), borrow(fy), borrow(fq)
+    vb, triangle, bary = borrow(vb), borrow(triangle), borrow(bary)
     n_samples, height, width = sub_id.shape
     m = faces.shape[0]
-    while True:
-        r0, r1 = guided(queue, height, RESOLVE_ROWS)
-        if r0 >= height:
-            return
-        for row in range(r0, r1):
-            if triangle.size > 0:
-                for j in range(n_samples):
-                    for col in range(width):
-                        s = sub_id[j, row, col]
-                        triangle[j, row, col] = s if s < m else clip_orig[s - m]
-            if bary.size == 0:
-                continue
-            row_bary = bary[row]
-            col = 0
-            while col < width:  # one run of pixels of the same triangle at a time
-                s = sub_id[0, row, col]
-                end = col + 1
-                while end < width and sub_id[0, row, end] == s:
-                    end += 1
-                if s < 0:
-                    row_bary[col:end] = np.nan
-                else:
-                    _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0,
-                              row_bary)  # fmt: skip
-                col = end
+    for row in range(r0, r1):
+        if triangle.size > 0:
+            for j in range(n_samples):
+                for col in range(width):
+                    s = sub_id[j, row, col]
+                    triangle[j, row, col] = s if s < m else clip_orig[s - m]
+        if bary.size == 0:
+            continue
+        row_bary = bary[row]
+        col = 0
+        while col < width:  # one run of pixels of the same triangle at a time
+            s = sub_id[0, row, col]
+            end = col + 1
+            while end < width and sub_id[0, row, end] == s:
+                end += 1
+            if s < 0:
+                row_bary[col:end] = np.nan
+            else:
+                _bary_run(s, row, col, end, faces, clip_v, fx, fy, fq, vb, ox0, oy0,
+                          row_bary)  # fmt: skip
+            col = end
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1117,10 +1132,17 @@ def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
                   items, ox, oy, stats)  # fmt: skip
 
 
-def _run_tiles(st: _Setup, width, height, depth, sub_id, count) -> None:
+def _run_tiles(st: _Setup, width, height, depth, sub_id, count, triangle=None, bary=None):
+    """The tiles on every thread; with ``triangle`` and ``bary`` (empty where not wanted) the
+    resolve too, row of tiles by row of tiles."""
+    resolve = triangle is not None
+    rows_done = np.zeros(-(-height // TILE) if resolve else 0, np.int64)
+    triangle = np.empty((0, 0, 0), np.int32) if triangle is None else triangle
+    bary = np.empty((0, 0, 3), np.float32) if bary is None else bary
     parallel.run(
         _raster_tiles, st.start, st.items, st.tri_xy, st.tri_z, st.bbox, st.ox, st.oy,
-        -(-width // TILE), width, height, depth, sub_id, count,
+        -(-width // TILE), width, height, depth, sub_id, count, rows_done, st.faces, st.clip_v,
+        st.clip_orig, st.fx, st.fy, st.fq, st.vb, triangle, bary,
     )  # fmt: skip
 
 
@@ -1238,16 +1260,16 @@ def rasterize(
         clipped = len(st.clip_v) > 0
         depth, sub_id, triangle, bary_buf = _targets(out, width, height, samples, bary, ids,
                                                      clipped)  # fmt: skip
-        # every tile clears its own pixels, in parallel
-        _run_tiles(st, width, height, depth, sub_id, np.zeros((0, 0, 0), np.int32))
-        t2 = time.perf_counter()
+        # every tile clears its own pixels, in parallel; without clipping, drawn ids are the
+        # input face ids (no copy needed), and without barycentrics nothing else to resolve
+        no_count = np.zeros((0, 0, 0), np.int32)
         if ids and (clipped or bary):
-            # without clipping, drawn ids are the input face ids: no copy needed
-            parallel.run(_resolve, sub_id, st.faces, st.clip_v, st.clip_orig, st.fx, st.fy, st.fq,
-                         st.vb, st.ox[0], st.oy[0], triangle if clipped else sub_id[:0],
-                         bary_buf)  # fmt: skip
-        t3 = time.perf_counter()
-    timings.update(setup=t1 - t0, raster=t2 - t1, resolve=t3 - t2)
+            _run_tiles(st, width, height, depth, sub_id, no_count,
+                       triangle if clipped else sub_id[:0], bary_buf)  # fmt: skip
+        else:
+            _run_tiles(st, width, height, depth, sub_id, no_count)
+        t2 = time.perf_counter()
+    timings.update(setup=t1 - t0, raster=t2 - t1, resolve=0.0)
     triangle = triangle if ids else None
     if out is not None:  # the very arrays lent
         depth, triangle = out.depth, out.triangle if ids else None

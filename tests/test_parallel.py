@@ -174,6 +174,38 @@ def test_borrowed_arrays_are_the_arrays_themselves(n_threads):
     assert (sys.getrefcount(a), sys.getrefcount(out)) == before
 
 
+@njit(nogil=True)
+def _group_sums(queue, values, groups, arrivals, sums, last_seen):
+    """Items claimed one by one: each writes its value, arrives at its group (item %
+    groups); the group's last arrival sums the group's values, which it must see whole."""
+    n = values.size
+    while True:
+        i = claim(queue)
+        if i >= n:
+            return
+        values[i] = i + 1
+        g = i % groups
+        if parallel.arrive(arrivals, g) == -(-(n - g) // groups) - 1:
+            last_seen[g] += 1
+            for k in range(g, n, groups):
+                sums[g] += values[k]
+
+
+@pytest.mark.parametrize("n", [1, 5, 97, 5003])
+def test_the_last_arrival_of_a_group_is_one_and_sees_the_whole_group(n):
+    groups = 7
+    for n_threads in range(1, numba.config.NUMBA_NUM_THREADS + 1):
+        values = np.zeros(n, np.int64)
+        arrivals, sums = np.zeros(groups, np.int64), np.zeros(groups, np.int64)
+        last_seen = np.zeros(groups, np.int64)
+        with _with_threads(n_threads):
+            run(_group_sums, values, groups, arrivals, sums, last_seen)
+        members = [np.arange(g, n)[::groups] + 1 for g in range(groups)]
+        np.testing.assert_array_equal(arrivals, [len(m) for m in members])
+        np.testing.assert_array_equal(last_seen, [int(len(m) > 0) for m in members])
+        np.testing.assert_array_equal(sums, [int(m.sum()) for m in members])
+
+
 def test_borrow_takes_arrays_only():
     @njit
     def borrow_a_number(x):

@@ -94,9 +94,10 @@ def test_depth_only_ids_only_and_coverage_bits_are_pinned(case, threads):
 def test_bits_are_pinned_over_many_blocks_of_every_stage(threads, monkeypatch):
     """A soup large enough that every parallel stage runs on all threads, in several blocks
     (vertices and triangles past ``PARALLEL_ITEMS``, 24 tiles of a 331 x 197 target, its
-    197 resolve rows in guided blocks), with 2x MSAA; every pool thread takes its job before
-    the caller starts (``parallel.START_TOGETHER``). Pinned from main at commit 760c2b9 (its
-    prange loops); each thread count must give these bits."""
+    four rows of tiles each resolved by the thread that draws its last tile), with 2x MSAA;
+    every pool thread takes its job before the caller starts (``parallel.START_TOGETHER``).
+    Pinned from main at commit 760c2b9 (its prange loops); each thread count must give these
+    bits."""
     monkeypatch.setattr(parallel, "START_TOGETHER", True)
     clip, faces = triangle_soup(5, 27001)
     assert min(len(clip), len(faces)) >= raster.PARALLEL_ITEMS
