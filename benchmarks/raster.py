@@ -321,9 +321,12 @@ def detail_table(results: list[dict], size: int) -> tuple[list[str], list[list[s
 
 
 def stage_table(results: list[dict]) -> tuple[list[str], list[list[str]]] | None:
-    """Per-stage softrice times (ms, last call) when the rasterizer reports them."""
+    """Per-stage softrice times (ms, last call) when the rasterizer reports them; a stage
+    that is 0 on every row (``resolve``, which now runs inside ``raster``) is left out."""
     stages = [r["softrice"].get("timings", {}) if _ok(r["softrice"]) else {} for r in results]
-    names = list(dict.fromkeys(k for s in stages for k in s))
+    names = [
+        n for n in dict.fromkeys(k for s in stages for k in s) if any(s.get(n) for s in stages)
+    ]
     if not names:
         return None
     rows = [

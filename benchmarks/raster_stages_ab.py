@@ -34,7 +34,9 @@ runs = {"main": load(a.before), "branch": branch}
 numba.set_num_threads(a.threads)
 print(f"load {common.load_average()} threads {a.threads} size {a.size}", flush=True)
 CALLS = {"depth": {"bary": False, "ids": False}, "depth+id": {}}
-STAGES = ("setup", "raster", "resolve", "wall", "cpu")
+# "raster" is the tiles and the resolve: a rasterizer older than the resolve inside the tiles
+# (its own "resolve" stage) is compared by their sum
+STAGES = ("setup", "raster", "wall", "cpu")
 for row in a.rows.split(","):
     clip, faces = common.build_workload(row)
     for call, kw in CALLS.items():
@@ -46,8 +48,8 @@ for row in a.rows.split(","):
                 r = m.rasterize(clip, faces, a.size, a.size, **kw)
                 st[k]["cpu"].append(time.process_time() - c)
                 st[k]["wall"].append(time.perf_counter() - w)
-                for s in ("setup", "raster", "resolve"):
-                    st[k][s].append(r.timings[s])
+                st[k]["setup"].append(r.timings["setup"])
+                st[k]["raster"].append(r.timings["raster"] + r.timings.get("resolve", 0.0))
         line = f"{row:11s} {call:9s}"
         for s in STAGES:
             mm, bb = (1e3 * statistics.median(st[k][s]) for k in ("main", "branch"))
