@@ -27,10 +27,15 @@ fourth pass"). The parallel stages of the default frame therefore run without ``
   woken by the time the calling thread's kernel returns (every block is claimed then) is
   not waited for: its wake-up would only add latency, milliseconds when another program
   has its core.
-- :func:`guided` sizes the blocks as OpenMP's guided schedule: a share of what is left.
+- :func:`guided` sizes the blocks as OpenMP's guided schedule: a share of what is left
+  (:func:`claim_many` claims several items at once);
+- :func:`arrive` counts finished blocks of a group atomically: the thread that finishes a
+  group's last block learns so, and sees what the others wrote in it, so it can go on with
+  the whole group (the rasterizer resolves a row of tiles so) without any thread waiting.
 
 The result cannot depend on which thread ran a block as long as blocks write disjoint parts of
-the outputs, which keeps softrice's images identical for any thread count.
+the outputs (and a thread reads another's only after :func:`arrive` said they are done), which
+keeps softrice's images identical for any thread count.
 
 References: OpenMP Architecture Review Board, *OpenMP Application Programming Interface 5.2*,
 the ``schedule`` clause of worksharing loops (static and dynamic schedules); M. Herlihy and
@@ -129,8 +134,9 @@ def claim(typingctx, queue):
 
     def codegen(context, builder, signature, args):
         first, one = context.get_constant(types.intp, 0), context.get_constant(types.int64, 1)
-        # "monotonic": the counter is all the threads share while they run; run() returns
-        # after every thread that claimed a block has finished it
+        # "monotonic": a claim orders no other memory access (a kernel that reads what
+        # another thread wrote orders it with arrive()); run() returns after every thread
+        # that claimed a block has finished it
         return _fetch_add(context, builder, signature.args[0], args[0], first, one, "monotonic")
 
     return types.int64(queue), codegen
@@ -175,6 +181,19 @@ def arrive(typingctx, counts, i):
     expected arrivals) is the last one, and sees every write the others made before they
     arrived: it can go on with their results (a barrier no thread waits at).
 
+    Parameters
+    ----------
+    counts : numpy.ndarray
+        Writable int64 counters, zero before the parallel call, shared by its threads.
+    i : int
+        Which counter, ``0 <= i < counts.size`` (not checked: the caller's index).
+
+    Returns
+    -------
+    int
+        The arrivals at ``counts[i]`` before this one: 0, 1, 2, ... in the order of the
+        calls.
+
     Examples
     --------
     >>> @numba.njit
@@ -184,7 +203,7 @@ def arrive(typingctx, counts, i):
     >>> three_arrive(counts), counts.tolist()
     ((0, 1, 2), [0, 3])
     """
-    if not (isinstance(counts, types.Array) and counts.dtype == types.int64):
+    if not (isinstance(counts, types.Array) and counts.dtype == types.int64 and counts.mutable):
         return None
     if not isinstance(i, types.Integer):
         return None
@@ -232,9 +251,9 @@ def borrow(typingctx, array):
     Numba's ``prange`` passes its loop bodies arrays the same way. A kernel borrows its
     array arguments on entry; the caller's arrays keep the memory alive while it runs, so
     a borrowed array must not outlive the call (returned or stored). A function the kernel
-    calls (one not inlined) sees its arguments as arrays of unknown count and updates it
-    per view (a test for null, then the atomic update skipped); borrowed again on its own
-    entry, its views count nothing either.
+    calls (one not inlined) does not know that its arrays are borrowed: it emits a call per
+    view that finds no count and does nothing; borrowing them again on its own entry lets
+    the compiler drop those calls.
 
     Parameters
     ----------

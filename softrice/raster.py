@@ -43,10 +43,11 @@ rasterizer. It follows what GPUs do, so a learner can read each step:
 
 Every parallel stage (projection, classification, setup, binning, tiles with the resolve) is
 a serial kernel that claims blocks of its work (vertices, triangles, tiles) until none is
-left, run on all threads by ``parallel.run``; on entry it, and every function it calls that
-is not inlined, borrows its arrays (``parallel.borrow``), so that the views their inner
-loops take update no reference counts (the resolve without borrowing again was 1.2x slower:
-``benchmarks/RESULTS.md``, "Issue 15, sixth pass").
+left, run on all threads by ``parallel.run``; on entry it borrows its arrays
+(``parallel.borrow``), so that the views its inner loops take update no reference counts.
+The resolve's function, which the tiles' kernel calls, borrows them again: without, it sees
+arrays of unknown count, and the resolve was 1.2x slower (``benchmarks/RESULTS.md``, "Issue
+15, sixth pass").
 The gathers of per-vertex and per-triangle data index with unsigned integers
 (``np.uint64``), which Numba indexes without its test for a negative index.
 
@@ -216,8 +217,9 @@ def _validate_geometry(clip: object, faces: object) -> tuple[np.ndarray, np.ndar
             f"clip must be an (N, 4) array of real clip-space positions, got shape {c.shape} "
             f"and dtype {c.dtype}"
         )
-    c = np.ascontiguousarray(c, dtype=np.float64)
-    f = np.ascontiguousarray(faces)
+    # read-only inputs are copied: the kernels take writable arrays, one signature each
+    c = np.require(c, np.float64, ["C_CONTIGUOUS", "WRITEABLE"])
+    f = np.require(faces, None, ["C_CONTIGUOUS", "WRITEABLE"])
     kernel = f.dtype in (np.int32, np.int64) and f.ndim == 2 and f.shape[1] == 3
     if kernel:  # one pass over both (converting int64 faces): the usual case
         f32 = f if f.dtype == np.int32 else np.empty(f.shape, np.int32)
@@ -600,15 +602,16 @@ def _raster_tiles(
     tiles), so that a thread slowed by another program takes fewer of them. Tiles own
     disjoint pixels: no races.
 
-    With ``rows_done.size > 0`` (one counter per row of tiles) the visibility buffer is
-    resolved as well (:func:`_resolve_rows`: ``triangle`` and ``bary``), each row of tiles
-    by the thread that draws its last tile: the counter of drawn tiles
-    (:func:`parallel.arrive`) tells that thread it is the last, and that it sees the other
-    threads' pixels, so no thread waits for another.
+    With ``triangle`` (the ids of clipped triangles) or ``bary`` not empty, the visibility
+    buffer is resolved as well (:func:`_resolve_rows`), each row of tiles by the thread that
+    draws its last tile: ``rows_done`` counts the drawn tiles of each row
+    (:func:`parallel.arrive`), which tells that thread it is the last and lets it see the
+    other threads' pixels, so that no thread waits for another.
     """
     start, items, tri_xy, tri_z = borrow(start), borrow(items), borrow(tri_xy), borrow(tri_z)
     bbox, ox, oy, depth = borrow(bbox), borrow(ox), borrow(oy), borrow(depth)
     sub_id, count, rows_done = borrow(sub_id), borrow(count), borrow(rows_done)
+    resolve = triangle.size > 0 or bary.size > 0
     n_tiles = start.size - 1
     while True:
         # guided: a share of the tiles left, row by row (contiguous tiles on one thread;
@@ -619,7 +622,7 @@ def _raster_tiles(
         for tile in range(first, last):
             _raster_tile(tile, start, items, tri_xy, tri_z, bbox, ox, oy, tiles_x, width,
                          height, depth, sub_id, count)  # fmt: skip
-            if rows_done.size == 0:
+            if not resolve:
                 continue
             r = tile // tiles_x
             if arrive(rows_done, r) == tiles_x - 1:  # the row's last tile: resolve the row
@@ -1133,10 +1136,9 @@ def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
 
 
 def _run_tiles(st: _Setup, width, height, depth, sub_id, count, triangle=None, bary=None):
-    """The tiles on every thread; with ``triangle`` and ``bary`` (empty where not wanted) the
-    resolve too, row of tiles by row of tiles."""
-    resolve = triangle is not None
-    rows_done = np.zeros(-(-height // TILE) if resolve else 0, np.int64)
+    """The tiles on every thread; the resolve too where ``triangle`` (the ids of clipped
+    triangles) or ``bary`` is given and not empty."""
+    rows_done = np.zeros(-(-height // TILE), np.int64)
     triangle = np.empty((0, 0, 0), np.int32) if triangle is None else triangle
     bary = np.empty((0, 0, 3), np.float32) if bary is None else bary
     parallel.run(
@@ -1263,11 +1265,8 @@ def rasterize(
         # every tile clears its own pixels, in parallel; without clipping, drawn ids are the
         # input face ids (no copy needed), and without barycentrics nothing else to resolve
         no_count = np.zeros((0, 0, 0), np.int32)
-        if ids and (clipped or bary):
-            _run_tiles(st, width, height, depth, sub_id, no_count,
-                       triangle if clipped else sub_id[:0], bary_buf)  # fmt: skip
-        else:
-            _run_tiles(st, width, height, depth, sub_id, no_count)
+        _run_tiles(st, width, height, depth, sub_id, no_count,
+                   triangle if clipped else None, bary_buf)  # fmt: skip
         t2 = time.perf_counter()
     timings.update(setup=t1 - t0, raster=t2 - t1, resolve=0.0)
     triangle = triangle if ids else None

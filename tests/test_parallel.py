@@ -191,10 +191,13 @@ def _group_sums(queue, values, groups, arrivals, sums, last_seen):
                 sums[g] += values[k]
 
 
-@pytest.mark.parametrize("n", [1, 5, 97, 5003])
-def test_the_last_arrival_of_a_group_is_one_and_sees_the_whole_group(n):
+@pytest.mark.parametrize("n", [1, 5, 97, 5003, 200_003])
+def test_the_last_arrival_of_a_group_is_one_and_sees_the_whole_group(n, monkeypatch):
+    """Every thread takes part (``START_TOGETHER``), often enough that a counter updated
+    without the atomic instruction would lose arrivals (it did in 3 of 5 runs at n = 5003)."""
+    monkeypatch.setattr(parallel, "START_TOGETHER", True)
     groups = 7
-    for n_threads in range(1, numba.config.NUMBA_NUM_THREADS + 1):
+    for n_threads in [*range(1, numba.config.NUMBA_NUM_THREADS + 1)] * 3:
         values = np.zeros(n, np.int64)
         arrivals, sums = np.zeros(groups, np.int64), np.zeros(groups, np.int64)
         last_seen = np.zeros(groups, np.int64)

@@ -402,6 +402,80 @@ def test_identical_output_for_one_and_two_threads():
     assert a.bary.tobytes() == b.bary.tobytes()
 
 
+def _clipped_soup(n, seed):
+    """n random triangles over and beyond a target, a few crossing the near plane and
+    w = 0 (so that the clipper makes fans: sub-triangle ids the resolve maps back)."""
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-1.2, 1.2, (n, 1, 2)) + rng.uniform(-0.3, 0.3, (n, 3, 2))
+    z = rng.uniform(-0.9, 0.9, (n, 3, 1))
+    w = rng.uniform(0.5, 2.0, (n, 3, 1))
+    w[: n // 8, 0] = -w[: n // 8, 0]
+    clip = np.concatenate([xy * w, z * w, w], axis=2).reshape(-1, 4)
+    return clip, np.arange(3 * n, dtype=np.int32).reshape(n, 3)
+
+
+@pytest.mark.parametrize("bary", [True, False])
+@pytest.mark.parametrize("order", ["first tiles first", "last tiles first"])
+def test_a_row_of_tiles_is_resolved_once_its_last_tile_is_drawn(bary, order):
+    """The tiles' kernel called on part of the tiles (a row and a part of the next, or the
+    reverse): the finished row is resolved, the unfinished one is not touched; once the
+    other tiles are drawn too, everything equals one call's visibility buffer."""
+    w, h, samples = 333, 71, 2  # 6 x 2 tiles, the last column and row partial
+    clip, faces = _clipped_soup(300, 3)
+    whole = rasterize(clip, faces, w, h, samples=samples, bary=bary)
+    st = raster._prepare(clip, faces, w, h, samples, "none")
+    assert st.stats["clipped"] > 0
+    depth, sub_id, triangle, bary_buf = raster._targets(None, w, h, samples, bary, True, True)
+    triangle[:], bary_buf[:] = -7, 7.0  # sentinels: what the resolve has not written
+    tiles_x, n_tiles = -(-w // raster.TILE), len(st.start) - 1
+    k = tiles_x + 2  # row 0 and two tiles of row 1
+    done = np.zeros(2, np.int64)
+
+    def draw(first, last):
+        queue = np.array([first, 1], np.int64)
+        raster._raster_tiles(queue, st.start[: last + 1], st.items, st.tri_xy, st.tri_z,
+                             st.bbox, st.ox, st.oy, tiles_x, w, h, depth, sub_id,
+                             np.zeros((0, 0, 0), np.int32), done, st.faces, st.clip_v,
+                             st.clip_orig, st.fx, st.fy, st.fq, st.vb, triangle,
+                             bary_buf)  # fmt: skip
+
+    rows = slice(0, raster.TILE) if order == "first tiles first" else slice(raster.TILE, h)
+    later = slice(raster.TILE, h) if order == "first tiles first" else slice(0, raster.TILE)
+    if order == "first tiles first":
+        draw(0, k)
+        np.testing.assert_array_equal(done, [tiles_x, 2])
+    else:
+        draw(tiles_x - 2, n_tiles)  # two tiles of row 0 and row 1
+        np.testing.assert_array_equal(done, [2, tiles_x])
+    np.testing.assert_array_equal(triangle[:, rows], whole.triangle[:, rows])
+    assert np.all(triangle[:, later] == -7)
+    if bary:
+        np.testing.assert_array_equal(bary_buf[rows], whole.bary[rows])
+        assert np.all(bary_buf[later] == 7.0)
+    if order == "first tiles first":
+        draw(k, n_tiles)
+    else:
+        draw(0, tiles_x - 2)
+    np.testing.assert_array_equal(done, [tiles_x, tiles_x])
+    np.testing.assert_array_equal(triangle, whole.triangle)
+    if bary:
+        np.testing.assert_array_equal(bary_buf, whole.bary)
+
+
+def test_read_only_inputs_draw_alike_and_compile_nothing_new():
+    clip, faces = _clipped_soup(50, 4)
+    first = rasterize(clip, faces, 37, 29)
+    kernels = {n: getattr(raster, n) for n in dir(raster)}
+    kernels = {n: k for n, k in kernels.items() if hasattr(k, "signatures")}
+    before = {n: len(k.signatures) for n, k in kernels.items()}
+    clip.flags.writeable = False
+    faces.flags.writeable = False
+    again = rasterize(clip, faces, 37, 29)
+    assert {n: len(k.signatures) for n, k in kernels.items()} == before
+    np.testing.assert_array_equal(again.triangle, first.triangle)
+    np.testing.assert_array_equal(again.bary, first.bary)
+
+
 @pytest.mark.parametrize(
     ("clip", "faces", "match"),
     [
