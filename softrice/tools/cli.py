@@ -402,8 +402,8 @@ def _silent(message: str) -> None:
 
 
 #: Seconds the first ``softrice render`` takes on an empty Numba cache, compiling on two
-#: processes (the "cold" row of ``python benchmarks/startup.py``: 11.5-11.9 s in three runs on
-#: the 2-core Xeon VM; benchmarks/RESULTS.md, "Issue 15, fifth pass").
+#: processes (the "cold" row of ``python benchmarks/startup.py``: 12.3-12.8 s in three runs on
+#: the 2-core Xeon VM; benchmarks/RESULTS.md, "Issue 15, sixth pass").
 FIRST_COMPILE_S = 12
 
 
