@@ -4,11 +4,12 @@ loaded, in one process.
 Usage::
 
     python benchmarks/load_stages.py [--row sphere-80k] [--threads 2] [--rounds 2]
+                                     [--call default|depth]
 
-The default call (depth, ids, barycentrics) on ``--row`` at 1024², median of 15 calls per
-condition; loaded = one busy Python loop pinned to CPU 1. Printed per round: each stage's
-median ms (``RasterResult.timings``) quiet and loaded and their ratio. See
-benchmarks/RESULTS.md, "Issue 15, fourth pass", Under load.
+The default call (depth, ids, barycentrics; ``--call depth``: depth alone) on ``--row`` at
+1024², median of 15 calls per condition; loaded = one busy Python loop pinned to CPU 1.
+Printed per round: each stage's median ms (``RasterResult.timings``) quiet and loaded and
+their ratio. See benchmarks/RESULTS.md, "Issue 15, fourth pass" and "sixth pass", Under load.
 """
 
 from __future__ import annotations
@@ -44,18 +45,21 @@ def main() -> None:
     p.add_argument("--row", default="sphere-80k")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--rounds", type=int, default=2)
+    p.add_argument("--call", choices=("default", "depth"), default="default",
+                   help="the default call (ids, barycentrics) or depth alone")  # fmt: skip
     args = p.parse_args()
+    depth_only = {"bary": False, "ids": False} if args.call == "depth" else {}
     import softrice
 
     numba.set_num_threads(args.threads)
     clip, faces = common.build_workload(args.row)
 
     def call():
-        return softrice.rasterize(clip, faces, 1024, 1024, samples=1, cull="none")
+        return softrice.rasterize(clip, faces, 1024, 1024, samples=1, cull="none", **depth_only)
 
     for _ in range(3):
         call()
-    print(f"{args.row}, {args.threads} threads, load average {common.load_average()}")
+    print(f"{args.row}, {args.call} call, {args.threads} threads, load {common.load_average()}")
     for _ in range(args.rounds):
         quiet = medians(call)
         pin = lambda: os.sched_setaffinity(0, {1})  # noqa: E731
