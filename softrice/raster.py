@@ -924,7 +924,7 @@ def _resolve_rows(r0, r1, sub_id, faces, clip_v, clip_orig, fx, fy, fq, vb, ox0,
     sub_id, faces, clip_v = borrow(sub_id), borrow(faces), borrow(clip_v)
     clip_orig, fx, fy, fq = borrow(clip_orig), borrow(fx), borrow(fy), borrow(fq)
     vb, triangle, bary = borrow(vb), borrow(triangle), borrow(bary)
-    n_samples, height, width = sub_id.shape
+    n_samples, _, width = sub_id.shape
     m = faces.shape[0]
     for row in range(r0, r1):
         if triangle.size > 0:
@@ -1135,10 +1135,12 @@ def _prepare(clip, faces, width, height, samples, cull) -> _Setup:
                   items, ox, oy, stats)  # fmt: skip
 
 
-def _run_tiles(st: _Setup, width, height, depth, sub_id, count, triangle=None, bary=None):
-    """The tiles on every thread; the resolve too where ``triangle`` (the ids of clipped
-    triangles) or ``bary`` is given and not empty."""
+def _run_tiles(st: _Setup, width, height, depth, sub_id, count=None, triangle=None, bary=None):
+    """The tiles on every thread: drawn into ``depth`` and ``sub_id``, or counted into
+    ``count`` where given; the resolve too where ``triangle`` (the ids of clipped triangles)
+    or ``bary`` is given and not empty."""
     rows_done = np.zeros(-(-height // TILE), np.int64)
+    count = np.zeros((0, 0, 0), np.int32) if count is None else count
     triangle = np.empty((0, 0, 0), np.int32) if triangle is None else triangle
     bary = np.empty((0, 0, 3), np.float32) if bary is None else bary
     parallel.run(
@@ -1264,9 +1266,8 @@ def rasterize(
                                                      clipped)  # fmt: skip
         # every tile clears its own pixels, in parallel; without clipping, drawn ids are the
         # input face ids (no copy needed), and without barycentrics nothing else to resolve
-        no_count = np.zeros((0, 0, 0), np.int32)
-        _run_tiles(st, width, height, depth, sub_id, no_count,
-                   triangle if clipped else None, bary_buf)  # fmt: skip
+        _run_tiles(st, width, height, depth, sub_id, None, triangle if clipped else None,
+                   bary_buf)  # fmt: skip
         t2 = time.perf_counter()
     timings.update(setup=t1 - t0, raster=t2 - t1, resolve=0.0)
     triangle = triangle if ids else None

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference_raster import reference_coverage
+from test_raster_bits import triangle_soup
 
 import softrice as sr
 from softrice import raster, transforms
@@ -402,18 +403,6 @@ def test_identical_output_for_one_and_two_threads():
     assert a.bary.tobytes() == b.bary.tobytes()
 
 
-def _clipped_soup(n, seed):
-    """n random triangles over and beyond a target, a few crossing the near plane and
-    w = 0 (so that the clipper makes fans: sub-triangle ids the resolve maps back)."""
-    rng = np.random.default_rng(seed)
-    xy = rng.uniform(-1.2, 1.2, (n, 1, 2)) + rng.uniform(-0.3, 0.3, (n, 3, 2))
-    z = rng.uniform(-0.9, 0.9, (n, 3, 1))
-    w = rng.uniform(0.5, 2.0, (n, 3, 1))
-    w[: n // 8, 0] = -w[: n // 8, 0]
-    clip = np.concatenate([xy * w, z * w, w], axis=2).reshape(-1, 4)
-    return clip, np.arange(3 * n, dtype=np.int32).reshape(n, 3)
-
-
 @pytest.mark.parametrize("bary", [True, False])
 @pytest.mark.parametrize("order", ["first tiles first", "last tiles first"])
 def test_a_row_of_tiles_is_resolved_once_its_last_tile_is_drawn(bary, order):
@@ -421,7 +410,7 @@ def test_a_row_of_tiles_is_resolved_once_its_last_tile_is_drawn(bary, order):
     reverse): the finished row is resolved, the unfinished one is not touched; once the
     other tiles are drawn too, everything equals one call's visibility buffer."""
     w, h, samples = 333, 71, 2  # 6 x 2 tiles, the last column and row partial
-    clip, faces = _clipped_soup(300, 3)
+    clip, faces = triangle_soup(3, 300)
     whole = rasterize(clip, faces, w, h, samples=samples, bary=bary)
     st = raster._prepare(clip, faces, w, h, samples, "none")
     assert st.stats["clipped"] > 0
@@ -463,7 +452,7 @@ def test_a_row_of_tiles_is_resolved_once_its_last_tile_is_drawn(bary, order):
 
 
 def test_read_only_inputs_draw_alike_and_compile_nothing_new():
-    clip, faces = _clipped_soup(50, 4)
+    clip, faces = triangle_soup(4, 50)
     first = rasterize(clip, faces, 37, 29)
     kernels = {n: getattr(raster, n) for n in dir(raster)}
     kernels = {n: k for n, k in kernels.items() if hasattr(k, "signatures")}
