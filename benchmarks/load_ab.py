@@ -6,6 +6,7 @@ Usage::
     python benchmarks/load_ab.py /tmp/raster_before.py [--rows sphere-80k,sushi-bar]
                                  [--size 1024] [--reps 5] [--rounds 4] [--busy 1]
                                  [--pin-busy CPU]
+    python benchmarks/load_ab.py --parallel-before MOVE_LATE_AFTER=None [...]
 
 The file given is imported as a module of its own next to the installed ``softrice.raster``
 (as ``benchmarks/raster_ab.py`` does). Both rasterize the same workload with every Numba
@@ -15,12 +16,15 @@ core) and, within a condition, the two versions (the order swaps every round), s
 see the same minutes of the machine. Printed per row and call: the median wall-clock ms of
 each version per condition, its slowdown (loaded / quiet) and after / before. This is the
 tightest A/B of a scheduling change on a machine that other work also loads;
+``--parallel-before NAME=VALUE`` instead makes "before" the installed rasterizer run with the
+setting ``softrice.parallel.NAME`` at ``VALUE`` (a Python literal), "after" with its default;
 ``benchmarks/under_load.py`` compares one version against llvmpipe instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import os
 import statistics
 import subprocess
@@ -64,9 +68,32 @@ def measure(versions: dict, clip, faces, kw: dict, args) -> dict[str, dict[str, 
     return out
 
 
+class WithSetting:
+    """The installed rasterizer, run with ``softrice.parallel.<name>`` set to ``value``."""
+
+    def __init__(self, name: str, value: object) -> None:
+        from softrice import parallel
+
+        if not hasattr(parallel, name):
+            raise SystemExit(f"--parallel-before: softrice.parallel has no setting {name!r}")
+        self.parallel, self.name, self.value = parallel, name, value
+
+    def rasterize(self, *args, **kw):
+        from softrice import raster
+
+        default = getattr(self.parallel, self.name)
+        setattr(self.parallel, self.name, self.value)
+        try:
+            return raster.rasterize(*args, **kw)
+        finally:
+            setattr(self.parallel, self.name, default)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("before", help="path of the older raster.py")
+    p.add_argument("before", nargs="?", help="path of the older raster.py")
+    p.add_argument("--parallel-before", metavar="NAME=VALUE",
+                   help="the installed rasterizer, softrice.parallel.NAME = VALUE")  # fmt: skip
     p.add_argument("--rows", default="sphere-80k,sushi-bar")
     p.add_argument("--size", type=int, default=1024)
     p.add_argument("--reps", type=int, default=5)
@@ -76,7 +103,17 @@ def main() -> None:
     args = p.parse_args()
     from softrice import raster as after
 
-    versions = {"before": load(args.before), "after": after}
+    if (args.before is None) == (args.parallel_before is None):
+        p.error("give either the older raster.py or --parallel-before NAME=VALUE")
+    if args.parallel_before is None:
+        before = load(args.before)
+    else:
+        name, _, value = args.parallel_before.partition("=")
+        try:
+            before = WithSetting(name, ast.literal_eval(value))
+        except (ValueError, SyntaxError):
+            p.error(f"--parallel-before: {value!r} is not a Python literal (e.g. None, 0.001)")
+    versions = {"before": before, "after": after}
     pin = "" if args.pin_busy is None else f" on CPU {args.pin_busy}"
     print(f"threads: {numba.get_num_threads()}, busy processes when loaded: {args.busy}{pin}, "
           f"load average at start: {common.load_average()}", flush=True)  # fmt: skip

@@ -26,7 +26,8 @@ fourth pass"). The parallel stages of the default frame therefore run without ``
   queue. The kernels release the GIL, so the threads run on all cores. A worker that has not
   woken by the time the calling thread's kernel returns (every block is claimed then) is
   not waited for: its wake-up would only add latency, milliseconds when another program
-  has its core.
+  has its core. A worker still drawing when the caller is done may move onto the caller's
+  CPU, which the caller leaves idle while it waits (:data:`MOVE_LATE_AFTER`).
 - :func:`guided` sizes the blocks as OpenMP's guided schedule: a share of what is left
   (:func:`claim_many` claims several items at once);
 - :func:`arrive` counts finished blocks of a group atomically: the thread that finishes a
@@ -69,6 +70,10 @@ KERNEL = {"cache": True, "nogil": True, "error_model": "numpy"}
 #: kernel, so that all threads claim blocks even of a small input (a race between blocks
 #: can then fail a test); off, a caller that finishes first withdraws a late worker's job.
 START_TOGETHER = False
+#: Seconds the caller, its own kernel done, waits for a pool thread still running its job
+#: before it lets that thread run only on the caller's CPU (which the caller then leaves
+#: idle while it waits); None: never move it. See :class:`_Worker`.
+MOVE_LATE_AFTER: float | None = 2e-4
 _inside = threading.local()  # marks the pool's own threads: threads() is 1 there
 
 
@@ -322,6 +327,12 @@ class _Worker:
     program holds the other core, the scheduler tended to put it on the caller's core, and the
     two threads shared one (a draw loaded took one thread's time; kept off it, 1.4-1.6x instead
     of 1.8x: ``benchmarks/load_stages.py``).
+
+    The other side of keeping it off: a thread preempted by that other program while it draws
+    its last blocks cannot move to the caller's CPU when the caller finishes and goes idle, and
+    the caller waits until the other program's time slice ends. So a thread still running
+    :data:`MOVE_LATE_AFTER` seconds after the caller's kernel returned is moved onto the
+    caller's CPU (:meth:`wait`); its next job keeps it off the caller's CPU again.
     """
 
     def __init__(self) -> None:
@@ -330,10 +341,13 @@ class _Worker:
         self.done.acquire()
         self.job: tuple[Callable, tuple, int] | None = None
         self.error: BaseException | None = None
+        self.tid = -1  # the thread's id (for sched_setaffinity), set once it runs
+        self.moved = False  # wait() moved it: its next job sets its CPUs again
         threading.Thread(target=self._serve, name="softrice-parallel", daemon=True).start()
 
     def _serve(self) -> None:
         _inside.worker = True
+        self.tid = threading.get_native_id()
         allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
         kept_off = -1
         while True:
@@ -342,8 +356,8 @@ class _Worker:
                 job, self.job = self.job, None
             if job is None:  # withdrawn before this thread woke
                 continue
-            if job[2] != kept_off and len(allowed) > 1:
-                kept_off = job[2]
+            if (job[2] != kept_off or self.moved) and len(allowed) > 1:
+                kept_off, self.moved = job[2], False
                 os.sched_setaffinity(0, (allowed - {kept_off}) or allowed)
             try:
                 job[0](*job[1])
@@ -360,16 +374,32 @@ class _Worker:
             if self.given.locked():  # else a wake-up is pending: the thread takes this job
                 self.given.release()
 
+    def move_here(self) -> None:
+        """Let the thread run only on the CPU the calling thread is on now."""
+        here = _current_cpu()
+        if here >= 0 and self.tid > 0 and hasattr(os, "sched_setaffinity"):
+            try:
+                os.sched_setaffinity(self.tid, {here})
+            except OSError:  # the thread ended, or the CPU is not allowed to it
+                return
+            self.moved = True
+
     def wait(self) -> BaseException | None:
-        """Withdraw the job if the thread has not taken it yet, else wait for it to finish;
+        """Withdraw the job if the thread has not taken it yet, else wait for it to finish
+        (moving it onto this thread's CPU if it is not done within :data:`MOVE_LATE_AFTER`);
         the exception it raised, or None."""
         with self.state:
             withdrawn, self.job = self.job is not None, None
         if withdrawn:
             return None
-        interrupted = None
+        interrupted, late = None, MOVE_LATE_AFTER
         while True:  # the job runs on: wait for it even if this thread is interrupted
             try:
+                if late is not None:
+                    patience, late = late, None
+                    if self.done.acquire(timeout=patience):
+                        break
+                    self.move_here()
                 self.done.acquire()
                 break
             except BaseException as signal:  # Ctrl-C: raised once the job is done

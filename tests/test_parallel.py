@@ -422,3 +422,44 @@ def test_a_pool_thread_runs_off_the_callers_cpu():
             time.sleep(0.001)
         assert worker.wait() is None
         assert seen[-1] == allowed - {cpu}
+
+
+def test_a_pool_thread_still_running_moves_onto_the_callers_cpu(monkeypatch):
+    """A pool thread still running its job ``MOVE_LATE_AFTER`` seconds after the caller began
+    to wait may then run only on the caller's CPU (which the caller leaves idle while it
+    waits); its next job runs off the caller's CPU again. Without the move the job below
+    waits five seconds in vain and sees its CPUs unchanged."""
+    import os
+    import threading
+
+    allowed = os.sched_getaffinity(0)
+    if len(allowed) < 2 or parallel._current_cpu() < 0:
+        pytest.skip("needs 2 CPUs and sched_getcpu")
+    monkeypatch.setattr(parallel, "MOVE_LATE_AFTER", 0.01)
+    worker = parallel._Worker()
+    here = sorted(allowed)[0]
+    seen = {}
+
+    def late():
+        deadline = time.monotonic() + 5
+        while os.sched_getaffinity(0) != {here} and time.monotonic() < deadline:
+            time.sleep(0.001)
+        seen["late"] = os.sched_getaffinity(0), parallel._current_cpu()
+
+    def next_job():
+        seen["next"] = os.sched_getaffinity(0)
+
+    def caller():
+        os.sched_setaffinity(0, {here})  # this thread only
+        for job in (late, next_job):
+            worker.hand(job, (), here)
+            while worker.job is not None:  # taken
+                time.sleep(0.001)
+            seen.setdefault("errors", []).append(worker.wait())
+
+    thread = threading.Thread(target=caller)
+    thread.start()
+    thread.join(timeout=30)
+    assert seen["errors"] == [None, None]
+    assert seen["late"] == ({here}, here)
+    assert seen["next"] == allowed - {here}
