@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference_raster import reference_coverage
-from test_raster_bits import triangle_soup
+from soups import triangle_soup
 
 import softrice as sr
 from softrice import raster, transforms

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_raster_bits import triangle_soup
+from soups import triangle_soup
 
 from softrice.raster import rasterize
 
