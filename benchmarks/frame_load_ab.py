@@ -10,16 +10,17 @@ Usage::
 ``benchmarks/load_ab.py`` does this for the rasterizer alone; here each preset renders the
 built-in sushi bar (``softrice.render``, as ``benchmarks/render.py``). Rounds alternate the
 condition (quiet; ``--busy`` processes spinning a Python loop, on ``--pin-busy`` alone if
-given) and, within a condition, "before" (the setting at ``VALUE``, a Python literal) and
-"after" (the installed default), the order swapping every round. Printed per preset: the
-median seconds of each version quiet and loaded, its slowdown (loaded / quiet), after /
-before, and whether both rendered the same image.
+given; one untimed frame of each version first) and, within a condition, "before" (the
+setting at ``VALUE``, a Python literal) and "after" (the installed default), the order
+swapping every round. Printed per preset: the median seconds of each version quiet and
+loaded, its slowdown (loaded / quiet), after / before, and whether both rendered the same
+image (quiet, and in every loaded round).
 """
 
 from __future__ import annotations
 
 import argparse
-import ast
+import os
 import statistics
 import sys
 import time
@@ -32,7 +33,7 @@ import softrice as sr  # noqa: E402  (first: its environment defaults, as `softr
 # isort: split
 import numpy as np  # noqa: E402
 from common import format_table, load_average  # noqa: E402
-from load_ab import start_pinned  # noqa: E402
+from load_ab import parse_setting, start_pinned  # noqa: E402
 from under_load import start_busy, stop_busy  # noqa: E402
 
 from softrice import parallel  # noqa: E402
@@ -52,9 +53,12 @@ def render(scene, preset: str, size: tuple[int, int], name: str, value: object):
 
 
 def measure(scene, preset, args, name, before) -> tuple[dict, bool]:
-    """Per version and condition the median seconds of each round; same image?"""
+    """Per version and condition the median seconds of each round; whether both versions
+    rendered the same image, quiet and loaded (an untimed frame of each after the busy
+    processes start)."""
     values = {"before": before, "after": getattr(parallel, name)}
     images = [render(scene, preset, args.size, name, v)[1] for v in values.values()]
+    same = np.array_equal(*images, equal_nan=True)  # NaN where empty
     out = {k: {"quiet": [], "loaded": []} for k in values}
     for r in range(args.rounds):
         for condition in ("quiet", "loaded"):
@@ -64,6 +68,9 @@ def measure(scene, preset, args, name, before) -> tuple[dict, bool]:
                 busy = start_pinned(args.busy, args.pin_busy) if pinned else start_busy(args.busy)
             try:
                 order = list(values) if r % 2 == 0 else list(values)[::-1]
+                if busy:
+                    loaded = [render(scene, preset, args.size, name, values[k])[1] for k in order]
+                    same = same and np.array_equal(*loaded, equal_nan=True)
                 times = {k: [] for k in values}
                 for _ in range(args.reps):
                     for k in order:
@@ -72,7 +79,7 @@ def measure(scene, preset, args, name, before) -> tuple[dict, bool]:
                     out[k][condition].append(statistics.median(times[k]))
             finally:
                 stop_busy(busy)
-    return out, bool(np.array_equal(*images, equal_nan=True))  # NaN where empty
+    return out, bool(same)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -86,13 +93,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--pin-busy", type=int, help="the CPU the busy processes may run on")
     p.add_argument("--markdown", action="store_true")
     args = p.parse_args(argv)
-    name, _, text = args.parallel_before.partition("=")
-    if not hasattr(parallel, name):
-        p.error(f"--parallel-before: softrice.parallel has no setting {name!r}")
     try:
-        before = ast.literal_eval(text)
-    except (ValueError, SyntaxError):
-        p.error(f"--parallel-before: {text!r} is not a Python literal (e.g. None, 0.001)")
+        name, before = parse_setting(args.parallel_before)
+    except ValueError as error:
+        p.error(str(error))
+    for option in ("reps", "rounds", "busy"):
+        if getattr(args, option) < 1:
+            p.error(f"--{option} must be at least 1, got {getattr(args, option)}")
+    if args.pin_busy is not None and args.pin_busy not in os.sched_getaffinity(0):
+        p.error(f"--pin-busy: CPU {args.pin_busy} is not one of {sorted(os.sched_getaffinity(0))}")
     presets = args.presets.split(",")
     if bad := [x for x in presets if x not in PRESETS]:
         p.error(f"unknown presets {bad}; choose from {','.join(PRESETS)}")

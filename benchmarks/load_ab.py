@@ -14,7 +14,8 @@ thread, in rounds that alternate the condition (quiet; ``--busy`` processes spin
 loop, pinned to one CPU with ``--pin-busy`` so that one of softrice's threads surely shares its
 core) and, within a condition, the two versions (the order swaps every round), so that both
 see the same minutes of the machine. Printed per row and call: the median wall-clock ms of
-each version per condition, its slowdown (loaded / quiet) and after / before. This is the
+each version per condition, its slowdown (loaded / quiet), after / before, and whether the
+two versions' results are identical (quiet and in the last loaded round). This is the
 tightest A/B of a scheduling change on a machine that other work also loads;
 ``--parallel-before NAME=VALUE`` instead makes "before" the installed rasterizer run with the
 setting ``softrice.parallel.NAME`` at ``VALUE`` (a Python literal), "after" with its default;
@@ -24,7 +25,6 @@ setting ``softrice.parallel.NAME`` at ``VALUE`` (a Python literal), "after" with
 from __future__ import annotations
 
 import argparse
-import ast
 import os
 import statistics
 import subprocess
@@ -41,14 +41,47 @@ from under_load import BUSY_LOOP, start_busy, stop_busy  # noqa: E402
 
 
 def start_pinned(n: int, cpu: int) -> list[subprocess.Popen]:
-    """``n`` busy processes that may only run on ``cpu``."""
-    pin = lambda: os.sched_setaffinity(0, {cpu})  # noqa: E731
-    return [subprocess.Popen([sys.executable, "-c", BUSY_LOOP], preexec_fn=pin) for _ in range(n)]
+    """``n`` busy processes that may only run on ``cpu`` (each pins itself first: no
+    ``preexec_fn`` in this process, which runs threads)."""
+    code = f"import os; os.sched_setaffinity(0, {{{cpu}}})\n{BUSY_LOOP}"
+    return [subprocess.Popen([sys.executable, "-c", code]) for _ in range(n)]
 
 
-def measure(versions: dict, clip, faces, kw: dict, args) -> dict[str, dict[str, list[float]]]:
-    """Per version and condition, the median seconds of each round's ``reps`` calls."""
+#: The settings of ``softrice.parallel`` that ``--parallel-before`` may change: what is valid.
+SETTINGS = {"MOVE_LATE_AFTER": "None or a number of seconds >= 0"}
+
+
+def _valid(name: str, value: object) -> bool:
+    if name == "MOVE_LATE_AFTER":
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        return value is None or (number and value >= 0)
+    return False
+
+
+def parse_setting(text: str) -> tuple[str, object]:
+    """``NAME=VALUE`` of ``--parallel-before`` as (name, value); ValueError naming what is
+    wrong."""
+    import ast
+
+    name, eq, value = text.partition("=")
+    if not eq:
+        raise ValueError(f"--parallel-before: expected NAME=VALUE, got {text!r}")
+    if name not in SETTINGS:
+        raise ValueError(f"--parallel-before: {name!r} is not one of {', '.join(SETTINGS)}")
+    try:
+        parsed = ast.literal_eval(value)
+    except (ValueError, SyntaxError):
+        raise ValueError(f"--parallel-before: {value!r} is not a Python literal") from None
+    if not _valid(name, parsed):
+        raise ValueError(f"--parallel-before: {name} must be {SETTINGS[name]}, got {value!r}")
+    return name, parsed
+
+
+def measure(versions: dict, clip, faces, kw: dict, args) -> tuple[dict, bool]:
+    """Per version and condition, the median seconds of each round's ``reps`` calls; and
+    whether the versions' last loaded results are identical."""
     out = {k: {"quiet": [], "loaded": []} for k in versions}
+    last = {}
     size = args.size
     for r in range(args.rounds):
         for condition in ("quiet", "loaded"):
@@ -63,9 +96,11 @@ def measure(versions: dict, clip, faces, kw: dict, args) -> dict[str, dict[str, 
                     out[k][condition].append(
                         statistics.median(common.time_reps(call, args.reps, warmup=1))
                     )
+                    if condition == "loaded":
+                        last[k] = call()
             finally:
                 stop_busy(busy)
-    return out
+    return out, same(*last.values())
 
 
 class WithSetting:
@@ -74,8 +109,6 @@ class WithSetting:
     def __init__(self, name: str, value: object) -> None:
         from softrice import parallel
 
-        if not hasattr(parallel, name):
-            raise SystemExit(f"--parallel-before: softrice.parallel has no setting {name!r}")
         self.parallel, self.name, self.value = parallel, name, value
 
     def rasterize(self, *args, **kw):
@@ -105,16 +138,25 @@ def main() -> None:
 
     if (args.before is None) == (args.parallel_before is None):
         p.error("give either the older raster.py or --parallel-before NAME=VALUE")
+    for name in ("reps", "rounds", "busy"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name} must be at least 1, got {getattr(args, name)}")
+    if args.pin_busy is not None and args.pin_busy not in os.sched_getaffinity(0):
+        p.error(f"--pin-busy: CPU {args.pin_busy} is not one of {sorted(os.sched_getaffinity(0))}")
     if args.parallel_before is None:
-        before = load(args.before)
+        before, what = load(args.before), f"before: {args.before}; after: softrice.raster"
     else:
-        name, _, value = args.parallel_before.partition("=")
         try:
-            before = WithSetting(name, ast.literal_eval(value))
-        except (ValueError, SyntaxError):
-            p.error(f"--parallel-before: {value!r} is not a Python literal (e.g. None, 0.001)")
+            name, value = parse_setting(args.parallel_before)
+        except ValueError as error:
+            p.error(str(error))
+        before = WithSetting(name, value)
+        from softrice import parallel
+
+        what = f"before: softrice.parallel.{name} = {value!r}; after: {getattr(parallel, name)!r}"
     versions = {"before": before, "after": after}
     pin = "" if args.pin_busy is None else f" on CPU {args.pin_busy}"
+    print(what)
     print(f"threads: {numba.get_num_threads()}, busy processes when loaded: {args.busy}{pin}, "
           f"load average at start: {common.load_average()}", flush=True)  # fmt: skip
     print("| row | call | before quiet ms | after quiet ms | before loaded ms | after loaded ms "
@@ -126,7 +168,8 @@ def main() -> None:
         for call, kw in CALLS.items():
             size = args.size
             results = [m.rasterize(clip, faces, size, size, **kw) for m in versions.values()]
-            t = measure(versions, clip, faces, kw, args)
+            t, same_loaded = measure(versions, clip, faces, kw, args)
+            identical = same(*results) and same_loaded
             med = {(k, c): 1e3 * statistics.median(t[k][c]) for k in t for c in t[k]}
             cells = [med[k, c] for c in ("quiet", "loaded") for k in ("before", "after")]
             slow = [med[k, "loaded"] / med[k, "quiet"] for k in ("before", "after")]
@@ -134,7 +177,7 @@ def main() -> None:
             print(f"| {row} | {call} | " + " | ".join(f"{c:.1f}" for c in cells)
                   + " | " + " | ".join(f"{s:.2f}x" for s in slow)
                   + " | " + " | ".join(f"{x:.2f}" for x in ratio)
-                  + f" | {'yes' if same(*results) else 'NO'} |", flush=True)  # fmt: skip
+                  + f" | {'yes' if identical else 'NO'} |", flush=True)  # fmt: skip
     print(f"load average at end: {common.load_average()}")
 
 

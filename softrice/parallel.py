@@ -26,8 +26,9 @@ fourth pass"). The parallel stages of the default frame therefore run without ``
   queue. The kernels release the GIL, so the threads run on all cores. A worker that has not
   woken by the time the calling thread's kernel returns (every block is claimed then) is
   not waited for: its wake-up would only add latency, milliseconds when another program
-  has its core. A worker still drawing when the caller is done may move onto the caller's
-  CPU, which the caller leaves idle while it waits (:data:`MOVE_LATE_AFTER`).
+  has its core. A worker still running :data:`MOVE_LATE_AFTER` seconds after the calling
+  thread's kernel returned is moved onto the calling thread's CPU, which that thread leaves
+  idle while it waits (on Linux; see ``_Worker``).
 - :func:`guided` sizes the blocks as OpenMP's guided schedule: a share of what is left
   (:func:`claim_many` claims several items at once);
 - :func:`arrive` counts finished blocks of a group atomically: the thread that finishes a
@@ -70,9 +71,10 @@ KERNEL = {"cache": True, "nogil": True, "error_model": "numpy"}
 #: kernel, so that all threads claim blocks even of a small input (a race between blocks
 #: can then fail a test); off, a caller that finishes first withdraws a late worker's job.
 START_TOGETHER = False
-#: Seconds the caller, its own kernel done, waits for a pool thread still running its job
-#: before it lets that thread run only on the caller's CPU (which the caller then leaves
-#: idle while it waits); None: never move it. See :class:`_Worker`.
+#: Seconds after the calling thread's kernel returned: a pool thread still running its job
+#: then may run only on the calling thread's CPU, which that thread leaves idle while it
+#: waits (measured with two threads, benchmarks/RESULTS.md "Issue 15, seventh pass");
+#: None: never move a pool thread. See ``_Worker``.
 MOVE_LATE_AFTER: float | None = 2e-4
 _inside = threading.local()  # marks the pool's own threads: threads() is 1 there
 
@@ -328,11 +330,18 @@ class _Worker:
     two threads shared one (a draw loaded took one thread's time; kept off it, 1.4-1.6x instead
     of 1.8x: ``benchmarks/load_stages.py``).
 
-    The other side of keeping it off: a thread preempted by that other program while it draws
-    its last blocks cannot move to the caller's CPU when the caller finishes and goes idle, and
-    the caller waits until the other program's time slice ends. So a thread still running
-    :data:`MOVE_LATE_AFTER` seconds after the caller's kernel returned is moved onto the
-    caller's CPU (:meth:`wait`); its next job keeps it off the caller's CPU again.
+    The other side of keeping it off: a thread's *CPU mask* (the CPUs the scheduler may run it
+    on) then leaves out the caller's CPU. Preempted by the other program while it draws its
+    last blocks, the thread cannot move to the caller's CPU when the caller finishes and goes
+    idle, and the caller waits until the other program's time slice ends. So :func:`run`
+    moves a thread still running :data:`MOVE_LATE_AFTER` seconds after its own kernel returned
+    onto its CPU (:meth:`wait`'s ``patience``); the thread's next job keeps it off the caller's
+    CPU again. Both need Linux (``sched_setaffinity``) and glibc's or musl's
+    ``sched_getcpu``; elsewhere the thread runs on any CPU.
+
+    ``finished`` says that the job handed last has run; the thread sets it and releases
+    ``done`` together (under ``state``), so that :meth:`wait`, interrupted at any point, can
+    tell whether it still has to wait.
     """
 
     def __init__(self) -> None:
@@ -341,14 +350,17 @@ class _Worker:
         self.done.acquire()
         self.job: tuple[Callable, tuple, int] | None = None
         self.error: BaseException | None = None
+        self.finished = False
         self.tid = -1  # the thread's id (for sched_setaffinity), set once it runs
-        self.moved = False  # wait() moved it: its next job sets its CPUs again
+        self.allowed: set[int] = set()  # its CPU mask when it started (empty: unknown)
+        self.moved = False  # wait() moved it: its next job sets its CPU mask again
         threading.Thread(target=self._serve, name="softrice-parallel", daemon=True).start()
 
     def _serve(self) -> None:
         _inside.worker = True
         self.tid = threading.get_native_id()
-        allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+        if hasattr(os, "sched_getaffinity"):
+            self.allowed = os.sched_getaffinity(0)
         kept_off = -1
         while True:
             self.given.acquire()
@@ -356,52 +368,65 @@ class _Worker:
                 job, self.job = self.job, None
             if job is None:  # withdrawn before this thread woke
                 continue
-            if (job[2] != kept_off or self.moved) and len(allowed) > 1:
+            if (job[2] != kept_off or self.moved) and len(self.allowed) > 1:
                 kept_off, self.moved = job[2], False
-                os.sched_setaffinity(0, (allowed - {kept_off}) or allowed)
+                self._set_cpus((self.allowed - {kept_off}) or self.allowed)
             try:
                 job[0](*job[1])
             except BaseException as error:  # handed to the caller by wait()
                 self.error = error
             del job  # hold no array of the job while waiting for the next
-            self.done.release()
+            with self.state:
+                self.finished = True
+                self.done.release()
+
+    def _set_cpus(self, cpus: set[int]) -> None:
+        """Set the thread's CPU mask; where the system refuses (a CPU gone offline, a
+        smaller cpuset since), leave it as it is."""
+        try:
+            os.sched_setaffinity(self.tid, cpus)
+        except OSError:
+            pass
 
     def hand(self, function: Callable, args: tuple, keep_off: int = -1) -> None:
         """Start ``function(*args)`` on this thread, run on any CPU but ``keep_off`` (-1:
         any CPU)."""
         with self.state:
             self.job = (function, args, keep_off)
+            self.finished = False
             if self.given.locked():  # else a wake-up is pending: the thread takes this job
                 self.given.release()
 
     def move_here(self) -> None:
-        """Let the thread run only on the CPU the calling thread is on now."""
+        """Let the thread run only on the CPU the calling thread is on now (if it is one of
+        the thread's CPUs)."""
         here = _current_cpu()
-        if here >= 0 and self.tid > 0 and hasattr(os, "sched_setaffinity"):
-            try:
-                os.sched_setaffinity(self.tid, {here})
-            except OSError:  # the thread ended, or the CPU is not allowed to it
-                return
-            self.moved = True
+        if here in self.allowed and len(self.allowed) > 1 and self.tid > 0:
+            self.moved = True  # first: its next job sets its CPU mask again in any case
+            self._set_cpus({here})
 
-    def wait(self) -> BaseException | None:
-        """Withdraw the job if the thread has not taken it yet, else wait for it to finish
-        (moving it onto this thread's CPU if it is not done within :data:`MOVE_LATE_AFTER`);
-        the exception it raised, or None."""
+    def wait(self, patience: float | None = None) -> BaseException | None:
+        """Withdraw the job if the thread has not taken it yet, else wait for it to finish,
+        moving it onto the calling thread's CPU (:meth:`move_here`) if it has not finished
+        within ``patience`` seconds (None: never); the exception the job raised, or None.
+        An interrupt (Ctrl-C) while waiting is raised once the job is done."""
         with self.state:
             withdrawn, self.job = self.job is not None, None
         if withdrawn:
             return None
-        interrupted, late = None, MOVE_LATE_AFTER
+        interrupted = None
         while True:  # the job runs on: wait for it even if this thread is interrupted
             try:
-                if late is not None:
-                    patience, late = late, None
-                    if self.done.acquire(timeout=patience):
+                with self.state:
+                    if self.finished:  # take its release of done, unless taken already
+                        self.done.acquire(blocking=False)
                         break
-                    self.move_here()
-                self.done.acquire()
-                break
+                if patience is None:
+                    self.done.acquire()
+                else:
+                    timeout, patience = max(0.0, patience), None
+                    if not self.done.acquire(timeout=timeout):
+                        self.move_here()
             except BaseException as signal:  # Ctrl-C: raised once the job is done
                 interrupted = signal
         error, self.error = self.error, None
@@ -414,14 +439,15 @@ _libc_getcpu: Callable[[], int] | None = None
 
 
 def _current_cpu() -> int:
-    """The CPU this thread runs on now (glibc's ``sched_getcpu``), or -1 where unknown."""
+    """The CPU this thread runs on now (the C library's ``sched_getcpu``: glibc, musl), or
+    -1 where unknown."""
     global _libc_getcpu
     if _libc_getcpu is None:
         try:
             import ctypes
 
-            _libc_getcpu = ctypes.CDLL("libc.so.6").sched_getcpu
-        except (OSError, AttributeError):  # not glibc
+            _libc_getcpu = ctypes.CDLL(None).sched_getcpu
+        except (OSError, AttributeError, TypeError):  # no such C library function
             _libc_getcpu = lambda: -1  # noqa: E731
     return int(_libc_getcpu())
 
@@ -432,6 +458,22 @@ def _workers(n: int) -> list[_Worker]:
         while len(_pool) < n:
             _pool.append(_Worker())
         return _pool[:n]
+
+
+def _wait_all(handed: list[_Worker]) -> list[BaseException | None]:
+    """Wait for every worker's job (moving a late one, see :data:`MOVE_LATE_AFTER`); their
+    errors. An interrupt is raised once all are done, so that no job outlives the call."""
+    deadline = None if MOVE_LATE_AFTER is None else time.monotonic() + MOVE_LATE_AFTER
+    errors, interrupted = [], None
+    for worker in handed:
+        patience = None if deadline is None else deadline - time.monotonic()
+        try:
+            errors.append(worker.wait(patience))
+        except BaseException as signal:  # raised by wait() after its job was done
+            interrupted = interrupted or signal
+    if interrupted is not None:
+        raise interrupted
+    return errors
 
 
 def run(kernel: Callable, *args: object) -> None:
@@ -498,7 +540,7 @@ def run(kernel: Callable, *args: object) -> None:
                         time.sleep(0)
             kernel(queue, *args)
         finally:
-            errors = [worker.wait() for worker in handed]
+            errors = _wait_all(handed)
         for error in errors:
             if error is not None:
                 raise error

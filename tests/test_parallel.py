@@ -243,8 +243,8 @@ def test_a_first_call_compiles_before_the_pool_starts(monkeypatch):
             seen.append(len(fn.signatures))  # what the pool thread would find
             self.worker.hand(fn, args, keep_off)
 
-        def wait(self):
-            return self.worker.wait()
+        def wait(self, patience=None):
+            return self.worker.wait(patience)
 
     monkeypatch.setattr(parallel, "_workers", lambda n: [Watching(w) for w in workers(n)])
     out = np.zeros(9, np.int64)
@@ -340,7 +340,7 @@ def test_a_pool_thread_hands_its_error_to_the_caller(monkeypatch):
         def hand(self, fn, args, keep_off=-1):
             pass
 
-        def wait(self):
+        def wait(self, patience=None):
             return ValueError("reported by a worker")
 
     monkeypatch.setattr(parallel, "_workers", lambda n: [Failing() for _ in range(n)])
@@ -402,14 +402,25 @@ def test_an_interrupted_wait_still_waits_for_the_job():
     assert log == ["first", "second"]  # waited for the second job too
 
 
+def _cpu_masks() -> set[int]:
+    """This process's CPUs; skips the test where CPU masks or sched_getcpu are missing or
+    there is a single CPU."""
+    import os
+
+    if not hasattr(os, "sched_getaffinity") or parallel._current_cpu() < 0:
+        pytest.skip("needs sched_getaffinity and sched_getcpu (Linux)")
+    allowed = os.sched_getaffinity(0)
+    if len(allowed) < 2:
+        pytest.skip("needs 2 CPUs")
+    return allowed
+
+
 def test_a_pool_thread_runs_off_the_callers_cpu():
     """The pool thread that takes a call's job may run on every allowed CPU but the one the
     caller was on (so that the scheduler cannot stack both on one core)."""
     import os
 
-    allowed = os.sched_getaffinity(0)
-    if len(allowed) < 2 or numba.config.NUMBA_NUM_THREADS < 2 or parallel._current_cpu() < 0:
-        pytest.skip("needs 2 CPUs, 2 Numba threads and sched_getcpu")
+    allowed = _cpu_masks()
     (worker,) = parallel._workers(1)
     seen = []
 
@@ -424,42 +435,212 @@ def test_a_pool_thread_runs_off_the_callers_cpu():
         assert seen[-1] == allowed - {cpu}
 
 
-def test_a_pool_thread_still_running_moves_onto_the_callers_cpu(monkeypatch):
-    """A pool thread still running its job ``MOVE_LATE_AFTER`` seconds after the caller began
-    to wait may then run only on the caller's CPU (which the caller leaves idle while it
-    waits); its next job runs off the caller's CPU again. Without the move the job below
-    waits five seconds in vain and sees its CPUs unchanged."""
+def _as_pinned_caller(cpu: int, body) -> dict:
+    """Run ``body(seen)`` on a new thread pinned to ``cpu`` (a caller of the pool); what it
+    recorded in ``seen``, with any exception it raised under "raised"."""
     import os
     import threading
 
-    allowed = os.sched_getaffinity(0)
-    if len(allowed) < 2 or parallel._current_cpu() < 0:
-        pytest.skip("needs 2 CPUs and sched_getcpu")
-    monkeypatch.setattr(parallel, "MOVE_LATE_AFTER", 0.01)
-    worker = parallel._Worker()
-    here = sorted(allowed)[0]
-    seen = {}
-
-    def late():
-        deadline = time.monotonic() + 5
-        while os.sched_getaffinity(0) != {here} and time.monotonic() < deadline:
-            time.sleep(0.001)
-        seen["late"] = os.sched_getaffinity(0), parallel._current_cpu()
-
-    def next_job():
-        seen["next"] = os.sched_getaffinity(0)
+    seen: dict = {}
 
     def caller():
-        os.sched_setaffinity(0, {here})  # this thread only
-        for job in (late, next_job):
-            worker.hand(job, (), here)
-            while worker.job is not None:  # taken
-                time.sleep(0.001)
-            seen.setdefault("errors", []).append(worker.wait())
+        try:
+            os.sched_setaffinity(0, {cpu})  # this thread only
+            body(seen)
+        except BaseException as error:
+            seen["raised"] = error
 
-    thread = threading.Thread(target=caller)
+    thread = threading.Thread(target=caller, daemon=True)
     thread.start()
     thread.join(timeout=30)
+    assert not thread.is_alive(), "the caller never returned"
+    assert "raised" not in seen, seen.get("raised")
+    return seen
+
+
+def _taken(worker) -> None:
+    while worker.job is not None:
+        time.sleep(0.001)
+
+
+def test_a_pool_thread_still_running_moves_onto_the_callers_cpu():
+    """A pool thread still running its job when the caller's patience runs out may then run
+    only on the caller's CPU (which the caller leaves idle while it waits); its next job runs
+    off the caller's CPU again. Without the move the job below waits five seconds in vain and
+    sees its CPU mask unchanged."""
+    import os
+
+    allowed = _cpu_masks()
+    worker = parallel._Worker()
+    here = sorted(allowed)[0]
+
+    def body(seen):
+        def late():
+            deadline = time.monotonic() + 5
+            while os.sched_getaffinity(0) != {here} and time.monotonic() < deadline:
+                time.sleep(0.001)
+            seen["late"] = os.sched_getaffinity(0), parallel._current_cpu()
+
+        def next_job():
+            seen["next"] = os.sched_getaffinity(0)
+
+        seen["errors"] = []
+        for job in (late, next_job):
+            worker.hand(job, (), here)
+            _taken(worker)
+            seen["errors"].append(worker.wait(0.01))
+
+    seen = _as_pinned_caller(here, body)
     assert seen["errors"] == [None, None]
     assert seen["late"] == ({here}, here)
     assert seen["next"] == allowed - {here}
+
+
+@pytest.mark.parametrize("patience", [1.0, None])
+def test_a_pool_thread_done_in_time_or_without_patience_stays_off_the_callers_cpu(patience):
+    """A job that ends within the caller's patience (1 s), or one the caller waits for with
+    no patience (None: never move), keeps the thread off the caller's CPU throughout."""
+    import os
+
+    allowed = _cpu_masks()
+    worker = parallel._Worker()
+    here = sorted(allowed)[0]
+
+    def body(seen):
+        def job():
+            time.sleep(0.05)
+            seen["mask"] = os.sched_getaffinity(0)
+
+        worker.hand(job, (), here)
+        _taken(worker)
+        seen["error"] = worker.wait(patience)
+
+    seen = _as_pinned_caller(here, body)
+    assert seen["error"] is None
+    assert seen["mask"] == allowed - {here}
+    assert not worker.moved
+
+
+def test_a_refused_cpu_mask_leaves_the_pool_thread_serving(monkeypatch):
+    """Where the system refuses a CPU mask (OSError), the job still runs and the thread
+    serves the next one (an uncaught error would end the thread, and wait() hang)."""
+    import os
+
+    def refuse(*args):
+        raise OSError(22, "Invalid argument")
+
+    monkeypatch.setattr(os, "sched_setaffinity", refuse, raising=False)
+    worker = parallel._Worker()
+    while worker.tid < 0:  # started, so that its CPU mask is known
+        time.sleep(0.001)
+    worker.allowed = {0, 1}  # as if it had two CPUs
+    ran = []
+    for cpu in (0, 1):
+        worker.hand(lambda c=cpu: ran.append(c), (), cpu)
+        _taken(worker)
+        worker.move_here()
+        assert worker.wait() is None
+    assert ran == [0, 1]
+
+
+def _interrupt_main_thread_after(seconds: float):
+    import signal
+    import threading
+
+    timer = threading.Timer(
+        seconds, lambda: signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+    )
+    timer.start()
+    return timer
+
+
+def test_an_interrupt_within_the_patience_still_waits_for_the_job():
+    """Ctrl-C while the caller waits out its patience (1 s here): the KeyboardInterrupt
+    comes once the job is done."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach the main thread only")
+    worker = parallel._Worker()
+    log = []
+    worker.hand(lambda: (time.sleep(0.4), log.append("done")), ())
+    _taken(worker)
+    _interrupt_main_thread_after(0.1)
+    with pytest.raises(KeyboardInterrupt):
+        worker.wait(1.0)
+    assert log == ["done"]
+    worker.hand(lambda: log.append("next"), ())
+    _taken(worker)
+    assert worker.wait(1.0) is None
+    assert log == ["done", "next"]
+
+
+def test_an_interrupt_as_the_job_finishes_does_not_hang_the_wait():
+    """Ctrl-C arriving just as the pool thread releases ``done``, so that the caller's
+    acquire succeeded before the KeyboardInterrupt is raised: wait() must not wait for a
+    second release (it hung so). A watchdog releases ``done`` again after 10 s to end a
+    hang, and the test then fails."""
+    import os
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach the main thread only")
+
+    class InterruptingLock:
+        """``done``, with a SIGINT to this process right after each release."""
+
+        def __init__(self, lock):
+            self.lock = lock
+
+        def acquire(self, *args, **kw):
+            return self.lock.acquire(*args, **kw)
+
+        def locked(self):
+            return self.lock.locked()
+
+        def release(self):
+            self.lock.release()
+            os.kill(os.getpid(), signal.SIGINT)
+
+    for patience in (None, 5.0):
+        worker = parallel._Worker()
+        real = worker.done
+        worker.done = InterruptingLock(real)
+        worker.hand(lambda: time.sleep(0.2), ())
+        _taken(worker)
+        hung = []
+
+        def watchdog(real=real, hung=hung):
+            hung.append(True)
+            real.release()
+
+        timer = threading.Timer(10, watchdog)
+        timer.start()
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                worker.wait(patience)
+        finally:
+            timer.cancel()
+        assert not hung, f"wait({patience}) hung after an interrupt"
+        assert real.locked()  # the release was taken: the next wait waits for its own job
+
+
+def test_an_interrupt_while_waiting_for_several_threads_waits_for_all():
+    """An interrupt raised by one worker's wait() still lets run() wait for the others, so
+    that no job of a call outlives it (with three or more threads)."""
+    waited = []
+
+    class Interrupted:
+        def wait(self, patience=None):
+            waited.append("first")
+            raise KeyboardInterrupt
+
+    class Finishing:
+        def wait(self, patience=None):
+            waited.append("second")
+            return None
+
+    with pytest.raises(KeyboardInterrupt):
+        parallel._wait_all([Interrupted(), Finishing()])
+    assert waited == ["first", "second"]
