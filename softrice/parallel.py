@@ -73,8 +73,9 @@ KERNEL = {"cache": True, "nogil": True, "error_model": "numpy"}
 START_TOGETHER = False
 #: Seconds after the calling thread's kernel returned: a pool thread still running its job
 #: then may run only on the calling thread's CPU, which that thread leaves idle while it
-#: waits (measured with two threads, benchmarks/RESULTS.md "Issue 15, seventh pass");
-#: None: never move a pool thread. See ``_Worker``.
+#: waits; one thread per call, as that CPU is one (measured with two threads,
+#: benchmarks/RESULTS.md "Issue 15, seventh pass"); None: never move a pool thread. See
+#: ``_Worker``.
 MOVE_LATE_AFTER: float | None = 2e-4
 _inside = threading.local()  # marks the pool's own threads: threads() is 1 there
 
@@ -334,10 +335,11 @@ class _Worker:
     on) then leaves out the caller's CPU. Preempted by the other program while it draws its
     last blocks, the thread cannot move to the caller's CPU when the caller finishes and goes
     idle, and the caller waits until the other program's time slice ends. So :func:`run`
-    moves a thread still running :data:`MOVE_LATE_AFTER` seconds after its own kernel returned
-    onto its CPU (:meth:`wait`'s ``patience``); the thread's next job keeps it off the caller's
-    CPU again. Both need Linux (``sched_setaffinity``) and glibc's or musl's
-    ``sched_getcpu``; elsewhere the thread runs on any CPU.
+    moves the first thread still running :data:`MOVE_LATE_AFTER` seconds after its own kernel
+    returned onto its CPU (:meth:`wait`'s ``patience``; one thread, as that CPU is one); the
+    thread's next job keeps it off the caller's CPU again. Both need Linux
+    (``sched_setaffinity``) and glibc's or musl's ``sched_getcpu``; elsewhere the thread runs
+    on any CPU.
 
     ``finished`` says that the job handed last has run; the thread sets it and releases
     ``done`` together (under ``state``), so that :meth:`wait`, interrupted at any point, can
@@ -354,6 +356,7 @@ class _Worker:
         self.tid = -1  # the thread's id (for sched_setaffinity), set once it runs
         self.allowed: set[int] = set()  # its CPU mask when it started (empty: unknown)
         self.moved = False  # wait() moved it: its next job sets its CPU mask again
+        self.moved_by_wait = False  # the last wait() moved it
         threading.Thread(target=self._serve, name="softrice-parallel", daemon=True).start()
 
     def _serve(self) -> None:
@@ -397,19 +400,22 @@ class _Worker:
             if self.given.locked():  # else a wake-up is pending: the thread takes this job
                 self.given.release()
 
-    def move_here(self) -> None:
-        """Let the thread run only on the CPU the calling thread is on now (if it is one of
-        the thread's CPUs)."""
+    def move_here(self) -> bool:
+        """Let the thread run only on the CPU the calling thread is on now, if it is one of
+        the thread's CPUs; whether it was moved."""
         here = _current_cpu()
         if here in self.allowed and len(self.allowed) > 1 and self.tid > 0:
             self.moved = True  # first: its next job sets its CPU mask again in any case
             self._set_cpus({here})
+            return True
+        return False
 
     def wait(self, patience: float | None = None) -> BaseException | None:
         """Withdraw the job if the thread has not taken it yet, else wait for it to finish,
         moving it onto the calling thread's CPU (:meth:`move_here`) if it has not finished
         within ``patience`` seconds (None: never); the exception the job raised, or None.
         An interrupt (Ctrl-C) while waiting is raised once the job is done."""
+        self.moved_by_wait = False
         with self.state:
             withdrawn, self.job = self.job is not None, None
         if withdrawn:
@@ -426,7 +432,7 @@ class _Worker:
                 else:
                     timeout, patience = max(0.0, patience), None
                     if not self.done.acquire(timeout=timeout):
-                        self.move_here()
+                        self.moved_by_wait = self.move_here()
             except BaseException as signal:  # Ctrl-C: raised once the job is done
                 interrupted = signal
         error, self.error = self.error, None
@@ -461,8 +467,10 @@ def _workers(n: int) -> list[_Worker]:
 
 
 def _wait_all(handed: list[_Worker]) -> list[BaseException | None]:
-    """Wait for every worker's job (moving a late one, see :data:`MOVE_LATE_AFTER`); their
-    errors. An interrupt is raised once all are done, so that no job outlives the call."""
+    """Wait for every worker's job, moving the first one still running at the deadline
+    (:data:`MOVE_LATE_AFTER`) onto this thread's CPU and no other (several moved there would
+    share it); their errors. An interrupt is raised once all are done, so that no job
+    outlives the call."""
     deadline = None if MOVE_LATE_AFTER is None else time.monotonic() + MOVE_LATE_AFTER
     errors, interrupted = [], None
     for worker in handed:
@@ -471,6 +479,8 @@ def _wait_all(handed: list[_Worker]) -> list[BaseException | None]:
             errors.append(worker.wait(patience))
         except BaseException as signal:  # raised by wait() after its job was done
             interrupted = interrupted or signal
+        if worker.moved_by_wait:
+            deadline = None
     if interrupted is not None:
         raise interrupted
     return errors

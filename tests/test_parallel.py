@@ -246,6 +246,10 @@ def test_a_first_call_compiles_before_the_pool_starts(monkeypatch):
         def wait(self, patience=None):
             return self.worker.wait(patience)
 
+        @property
+        def moved_by_wait(self):
+            return self.worker.moved_by_wait
+
     monkeypatch.setattr(parallel, "_workers", lambda n: [Watching(w) for w in workers(n)])
     out = np.zeros(9, np.int64)
     with _with_threads(2):
@@ -337,6 +341,8 @@ def test_a_pool_thread_hands_its_error_to_the_caller(monkeypatch):
         return
 
     class Failing:
+        moved_by_wait = False
+
         def hand(self, fn, args, keep_off=-1):
             pass
 
@@ -632,11 +638,15 @@ def test_an_interrupt_while_waiting_for_several_threads_waits_for_all():
     waited = []
 
     class Interrupted:
+        moved_by_wait = False
+
         def wait(self, patience=None):
             waited.append("first")
             raise KeyboardInterrupt
 
     class Finishing:
+        moved_by_wait = False
+
         def wait(self, patience=None):
             waited.append("second")
             return None
@@ -644,3 +654,27 @@ def test_an_interrupt_while_waiting_for_several_threads_waits_for_all():
     with pytest.raises(KeyboardInterrupt):
         parallel._wait_all([Interrupted(), Finishing()])
     assert waited == ["first", "second"]
+
+
+def test_of_several_late_workers_only_the_first_is_moved():
+    """The caller's CPU is one: once a wait moved a worker there, the others are waited for
+    without patience (not moved), so that late workers do not end up sharing one CPU; a
+    worker done in time leaves the next one its patience."""
+
+    class Fake:
+        def __init__(self, late):
+            self.late, self.moved_by_wait, self.patience = late, False, "not waited"
+
+        def wait(self, patience=None):
+            self.patience = patience
+            self.moved_by_wait = self.late and patience is not None
+            return None
+
+    workers = [Fake(late=True), Fake(late=True), Fake(late=True)]
+    assert parallel._wait_all(workers) == [None, None, None]
+    assert workers[0].patience is not None and workers[0].moved_by_wait
+    assert [w.patience for w in workers[1:]] == [None, None]
+    workers = [Fake(late=False), Fake(late=True), Fake(late=True)]
+    parallel._wait_all(workers)
+    assert workers[1].patience is not None and workers[1].moved_by_wait
+    assert workers[2].patience is None
