@@ -127,6 +127,25 @@ def test_a_kernel_holding_the_gil_is_refused():
         run(lambda queue: None)
 
 
+def _taken(worker) -> None:
+    """Wait until the pool thread ``worker`` has taken the job handed to it (a wait() before
+    then would withdraw it)."""
+    while worker.job is not None:
+        time.sleep(0.001)
+
+
+def _interrupt_main_thread_after(seconds: float):
+    """Ctrl-C to the main thread in ``seconds``, from a timer thread."""
+    import signal
+    import threading
+
+    timer = threading.Timer(
+        seconds, lambda: signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+    )
+    timer.start()
+    return timer
+
+
 def test_threads_follow_numba_and_are_one_inside_the_pool():
     with _with_threads(1):
         assert parallel.threads() == 1
@@ -134,8 +153,7 @@ def test_threads_follow_numba_and_are_one_inside_the_pool():
     (worker,) = parallel._workers(1)
     seen = []
     worker.hand(lambda: seen.append(parallel.threads()), ())
-    while worker.job is not None:  # not taken yet (wait() would withdraw it)
-        time.sleep(0.001)
+    _taken(worker)
     assert worker.wait() is None
     assert seen == [1]
 
@@ -333,8 +351,7 @@ def test_a_pool_thread_hands_its_error_to_the_caller(monkeypatch):
         raise ValueError("on the pool thread")
 
     worker.hand(fails, ())
-    while worker.job is not None:  # taken
-        time.sleep(0.001)
+    _taken(worker)
     error = worker.wait()
     assert isinstance(error, ValueError) and "pool thread" in str(error)
     if numba.config.NUMBA_NUM_THREADS < 2:
@@ -361,8 +378,7 @@ def test_a_job_not_taken_yet_is_withdrawn_and_never_runs():
     the thread then runs the next job it is handed."""
     (worker,) = parallel._workers(1)
     worker.hand(lambda: None, ())  # first let the thread take and finish a job: it is idle
-    while worker.job is not None:
-        time.sleep(0.001)
+    _taken(worker)
     assert worker.wait() is None
     ran = []
     with worker.state:  # handed, but the thread not woken yet (as hand() before its release)
@@ -370,8 +386,7 @@ def test_a_job_not_taken_yet_is_withdrawn_and_never_runs():
     assert worker.wait() is None  # withdrawn
     assert worker.job is None
     worker.hand(lambda: ran.append("second"), ())
-    while worker.job is not None:
-        time.sleep(0.001)
+    _taken(worker)
     assert worker.wait() is None
     assert ran == ["second"]
 
@@ -379,7 +394,6 @@ def test_a_job_not_taken_yet_is_withdrawn_and_never_runs():
 def test_an_interrupted_wait_still_waits_for_the_job():
     """Ctrl-C while the caller waits for a pool thread's job: the KeyboardInterrupt comes
     once the job is done, and the thread then serves the next job normally."""
-    import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
@@ -392,18 +406,13 @@ def test_an_interrupted_wait_still_waits_for_the_job():
         log.append(name)
 
     worker.hand(job, ("first", 0.4))
-    while worker.job is not None:
-        time.sleep(0.001)
-    timer = threading.Timer(
-        0.1, lambda: signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
-    )
-    timer.start()
+    _taken(worker)
+    _interrupt_main_thread_after(0.1)
     with pytest.raises(KeyboardInterrupt):
         worker.wait()
     assert log == ["first"]  # raised after the job finished, not while it ran
     worker.hand(job, ("second", 0.2))
-    while worker.job is not None:
-        time.sleep(0.001)
+    _taken(worker)
     assert worker.wait() is None
     assert log == ["first", "second"]  # waited for the second job too
 
@@ -435,8 +444,7 @@ def test_a_pool_thread_runs_off_the_callers_cpu():
 
     for cpu in sorted(allowed)[:2]:
         worker.hand(where, (), cpu)
-        while worker.job is not None:
-            time.sleep(0.001)
+        _taken(worker)
         assert worker.wait() is None
         assert seen[-1] == allowed - {cpu}
 
@@ -462,11 +470,6 @@ def _as_pinned_caller(cpu: int, body) -> dict:
     assert not thread.is_alive(), "the caller never returned"
     assert "raised" not in seen, seen.get("raised")
     return seen
-
-
-def _taken(worker) -> None:
-    while worker.job is not None:
-        time.sleep(0.001)
 
 
 def test_a_pool_thread_still_running_moves_onto_the_callers_cpu():
@@ -547,17 +550,6 @@ def test_a_refused_cpu_mask_leaves_the_pool_thread_serving(monkeypatch):
         worker.move_here()
         assert worker.wait() is None
     assert ran == [0, 1]
-
-
-def _interrupt_main_thread_after(seconds: float):
-    import signal
-    import threading
-
-    timer = threading.Timer(
-        seconds, lambda: signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
-    )
-    timer.start()
-    return timer
 
 
 def test_an_interrupt_within_the_patience_still_waits_for_the_job():
