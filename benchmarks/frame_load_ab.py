@@ -20,7 +20,6 @@ image (quiet, and in every loaded round).
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import sys
 import time
@@ -33,8 +32,7 @@ import softrice as sr  # noqa: E402  (first: its environment defaults, as `softr
 # isort: split
 import numpy as np  # noqa: E402
 from common import format_table, load_average  # noqa: E402
-from load_ab import parse_setting, start_pinned  # noqa: E402
-from under_load import start_busy, stop_busy  # noqa: E402
+from load_ab import check_load_options, conditions, parallel_setting, parse_setting  # noqa: E402
 
 from softrice import parallel  # noqa: E402
 from softrice.pipeline import PRESETS  # noqa: E402
@@ -42,14 +40,10 @@ from softrice.pipeline import PRESETS  # noqa: E402
 
 def render(scene, preset: str, size: tuple[int, int], name: str, value: object):
     """One frame with ``softrice.parallel.<name>`` at ``value``: (seconds, image)."""
-    default = getattr(parallel, name)
-    setattr(parallel, name, value)
-    try:
+    with parallel_setting(name, value):
         t0 = time.perf_counter()
         frame = sr.render(scene, *size, **PRESETS[preset])
         return time.perf_counter() - t0, frame.image
-    finally:
-        setattr(parallel, name, default)
 
 
 def measure(scene, preset, args, name, before) -> tuple[dict, bool]:
@@ -60,25 +54,16 @@ def measure(scene, preset, args, name, before) -> tuple[dict, bool]:
     images = [render(scene, preset, args.size, name, v)[1] for v in values.values()]
     same = np.array_equal(*images, equal_nan=True)  # NaN where empty
     out = {k: {"quiet": [], "loaded": []} for k in values}
-    for r in range(args.rounds):
-        for condition in ("quiet", "loaded"):
-            busy = []
-            if condition == "loaded":
-                pinned = args.pin_busy is not None
-                busy = start_pinned(args.busy, args.pin_busy) if pinned else start_busy(args.busy)
-            try:
-                order = list(values) if r % 2 == 0 else list(values)[::-1]
-                if busy:
-                    loaded = [render(scene, preset, args.size, name, values[k])[1] for k in order]
-                    same = same and np.array_equal(*loaded, equal_nan=True)
-                times = {k: [] for k in values}
-                for _ in range(args.reps):
-                    for k in order:
-                        times[k].append(render(scene, preset, args.size, name, values[k])[0])
-                for k in values:
-                    out[k][condition].append(statistics.median(times[k]))
-            finally:
-                stop_busy(busy)
+    for condition, order in conditions(args, list(values)):
+        if condition == "loaded":
+            loaded = [render(scene, preset, args.size, name, values[k])[1] for k in order]
+            same = same and np.array_equal(*loaded, equal_nan=True)
+        times = {k: [] for k in values}
+        for _ in range(args.reps):
+            for k in order:
+                times[k].append(render(scene, preset, args.size, name, values[k])[0])
+        for k in values:
+            out[k][condition].append(statistics.median(times[k]))
     return out, bool(same)
 
 
@@ -97,11 +82,7 @@ def main(argv: list[str] | None = None) -> None:
         name, before = parse_setting(args.parallel_before)
     except ValueError as error:
         p.error(str(error))
-    for option in ("reps", "rounds", "busy"):
-        if getattr(args, option) < 1:
-            p.error(f"--{option} must be at least 1, got {getattr(args, option)}")
-    if args.pin_busy is not None and args.pin_busy not in os.sched_getaffinity(0):
-        p.error(f"--pin-busy: CPU {args.pin_busy} is not one of {sorted(os.sched_getaffinity(0))}")
+    check_load_options(p, args)
     presets = args.presets.split(",")
     if bad := [x for x in presets if x not in PRESETS]:
         p.error(f"unknown presets {bad}; choose from {','.join(PRESETS)}")

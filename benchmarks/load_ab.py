@@ -25,10 +25,12 @@ setting ``softrice.parallel.NAME`` at ``VALUE`` (a Python literal), "after" with
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numba
@@ -77,29 +79,58 @@ def parse_setting(text: str) -> tuple[str, object]:
     return name, parsed
 
 
-def measure(versions: dict, clip, faces, kw: dict, args) -> tuple[dict, bool]:
-    """Per version and condition, the median seconds of each round's ``reps`` calls; and
-    whether the versions' last loaded results are identical."""
-    out = {k: {"quiet": [], "loaded": []} for k in versions}
-    last = {}
-    size = args.size
+@contextlib.contextmanager
+def parallel_setting(name: str, value: object) -> Iterator[None]:
+    """``softrice.parallel.<name>`` set to ``value`` inside the block, restored after it."""
+    from softrice import parallel
+
+    default = getattr(parallel, name)
+    setattr(parallel, name, value)
+    try:
+        yield
+    finally:
+        setattr(parallel, name, default)
+
+
+def check_load_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``--reps``, ``--rounds``, ``--busy`` at least 1 and ``--pin-busy`` a CPU of this
+    process, else ``p.error`` naming the option."""
+    for name in ("reps", "rounds", "busy"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name} must be at least 1, got {getattr(args, name)}")
+    if args.pin_busy is not None and args.pin_busy not in os.sched_getaffinity(0):
+        p.error(f"--pin-busy: CPU {args.pin_busy} is not one of {sorted(os.sched_getaffinity(0))}")
+
+
+def conditions(args: argparse.Namespace, versions: list[str]) -> Iterator[tuple[str, list[str]]]:
+    """``args.rounds`` rounds of ("quiet", order) then ("loaded", order), ``--busy`` processes
+    spinning (on ``--pin-busy`` alone if given) while the caller handles "loaded"; ``order``
+    is ``versions``, reversed every other round."""
     for r in range(args.rounds):
+        order = list(versions) if r % 2 == 0 else list(versions)[::-1]
         for condition in ("quiet", "loaded"):
             busy = []
             if condition == "loaded":
                 pinned = args.pin_busy is not None
                 busy = start_pinned(args.busy, args.pin_busy) if pinned else start_busy(args.busy)
             try:
-                order = list(versions) if r % 2 == 0 else list(versions)[::-1]
-                for k in order:
-                    call = lambda m=versions[k]: m.rasterize(clip, faces, size, size, **kw)  # noqa: E731
-                    out[k][condition].append(
-                        statistics.median(common.time_reps(call, args.reps, warmup=1))
-                    )
-                    if condition == "loaded":
-                        last[k] = call()
+                yield condition, order
             finally:
                 stop_busy(busy)
+
+
+def measure(versions: dict, clip, faces, kw: dict, args) -> tuple[dict, bool]:
+    """Per version and condition, the median seconds of each round's ``reps`` calls; and
+    whether the versions' last loaded results are identical."""
+    out = {k: {"quiet": [], "loaded": []} for k in versions}
+    last = {}
+    size = args.size
+    for condition, order in conditions(args, list(versions)):
+        for k in order:
+            call = lambda m=versions[k]: m.rasterize(clip, faces, size, size, **kw)  # noqa: E731
+            out[k][condition].append(statistics.median(common.time_reps(call, args.reps, warmup=1)))
+            if condition == "loaded":
+                last[k] = call()
     return out, same(*last.values())
 
 
@@ -107,19 +138,13 @@ class WithSetting:
     """The installed rasterizer, run with ``softrice.parallel.<name>`` set to ``value``."""
 
     def __init__(self, name: str, value: object) -> None:
-        from softrice import parallel
-
-        self.parallel, self.name, self.value = parallel, name, value
+        self.name, self.value = name, value
 
     def rasterize(self, *args, **kw):
         from softrice import raster
 
-        default = getattr(self.parallel, self.name)
-        setattr(self.parallel, self.name, self.value)
-        try:
+        with parallel_setting(self.name, self.value):
             return raster.rasterize(*args, **kw)
-        finally:
-            setattr(self.parallel, self.name, default)
 
 
 def main() -> None:
@@ -138,11 +163,7 @@ def main() -> None:
 
     if (args.before is None) == (args.parallel_before is None):
         p.error("give either the older raster.py or --parallel-before NAME=VALUE")
-    for name in ("reps", "rounds", "busy"):
-        if getattr(args, name) < 1:
-            p.error(f"--{name} must be at least 1, got {getattr(args, name)}")
-    if args.pin_busy is not None and args.pin_busy not in os.sched_getaffinity(0):
-        p.error(f"--pin-busy: CPU {args.pin_busy} is not one of {sorted(os.sched_getaffinity(0))}")
+    check_load_options(p, args)
     if args.parallel_before is None:
         before, what = load(args.before), f"before: {args.before}; after: softrice.raster"
     else:
